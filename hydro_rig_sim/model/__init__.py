@@ -1,0 +1,14 @@
+"""The rig's plant model: plain Python + numba, no ROS.
+
+One file per component, each citing the paper's equation:
+bulk_modulus.py (3), pipe.py (1, 4), chamber.py (2 + cavitation), piston.py (5, 6, 7),
+valves.py (PRV, BDCV), plant.py (assembled right-hand side), integrator.py (W-method,
+impact events), rig.py (stateful facade), reference.py (scipy Radau reference).
+"""
+from hydro_rig_sim.errors import ModelDivergedError, ParameterError
+from hydro_rig_sim.model.parameters import RigParameters
+from hydro_rig_sim.model.plant import Contact
+from hydro_rig_sim.model.rig import Impact, Rig, RigState, default_initial_state
+
+__all__ = ["Contact", "Impact", "ModelDivergedError", "ParameterError", "Rig", "RigParameters",
+           "RigState", "default_initial_state"]

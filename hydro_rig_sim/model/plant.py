@@ -1,0 +1,144 @@
+"""The assembled plant: state layout and right-hand side of eqs. (1)-(6).
+
+State vector y (SI, gauge pressures):
+    0 x      piston position [m], 0 <= x <= L
+    1 v      piston velocity [m/s]
+    2 P_A    chamber A pressure state [Pa] (below P_v: vapour cavity, see chamber.py)
+    3 P_B    chamber B pressure state [Pa]
+    4 Q_A    flow into chamber A [m^3/s]
+    5 Q_B    flow out of chamber B [m^3/s]
+    6 P_s    PRV outlet (supply) pressure [Pa]
+    7 s      BDCV spool position [-]
+Contact mode: FREE, or held at a cap (x fixed, v = 0) after the bouncing has died out.
+"""
+from __future__ import annotations
+
+from enum import IntEnum
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from hydro_rig_sim.model.bulk_modulus import bulk_modulus
+from hydro_rig_sim.model.chamber import physical_pressure, pressure_derivative
+from hydro_rig_sim.model.pipe import flow_rate_derivative, flow_rate_stiffness
+from hydro_rig_sim.model.piston import acceleration, friction_stiffness, hydraulic_force
+from hydro_rig_sim.model.valves import lag_derivative, port_pressures, throttled_loss
+
+X, V, PA, PB, QA, QB, PS, S = range(8)
+N_STATES = 8
+
+
+class Contact(IntEnum):
+    FREE = 0
+    CAP_0 = 1   # held at x = 0 (chamber B empty)
+    CAP_L = 2   # held at x = L (chamber A empty)
+
+
+class Coefficients(NamedTuple):
+    """RigParameters flattened for the compiled code (same names, SI)."""
+    m: float
+    L: float
+    B_A: float
+    B_B: float
+    A_i: float
+    l_A: float
+    l_B: float
+    c4: float
+    c5: float
+    c6: float
+    lambda_A: float
+    lambda_B: float
+    g: float
+    rho: float
+    P_t: float
+    beta: float
+    E_max: float
+    P_max: float
+    c1: float
+    c2: float
+    c3: float
+    alpha: float
+    P_v: float
+    v_rest: float
+    tau_prv: float
+    tau_spool: float
+    spool_closed: float
+
+    @classmethod
+    def from_parameters(cls, p) -> "Coefficients":
+        return cls(**{name: float(getattr(p, name)) for name in cls._fields})
+
+
+@njit(cache=True)
+def ports_open(spool, c):
+    return abs(spool) >= c.spool_closed
+
+
+@njit(cache=True)
+def net_force(y, c):
+    """Hydraulic force on the piston in +x [N] (eq. 5 without friction)."""
+    return hydraulic_force(physical_pressure(y[PA], c.P_v), physical_pressure(y[PB], c.P_v),
+                           c.B_A, c.B_B)
+
+
+@njit(cache=True)
+def rhs(y, contact, p_set, u_cmd, c, dy):
+    """dy/dt of the plant into dy; commands p_set [Pa], u_cmd [-] held constant."""
+    x = y[X]
+    v = y[V] if contact == 0 else 0.0
+    p_a = physical_pressure(y[PA], c.P_v)
+    p_b = physical_pressure(y[PB], c.P_v)
+    spool = y[S]
+
+    # Lines A and B through the BDCV, eqs. (1), (4).
+    if ports_open(spool, c):
+        up_a, down_b = port_pressures(spool, y[PS], c.P_t)
+        dy[QA] = flow_rate_derivative(y[QA], up_a - p_a, throttled_loss(c.lambda_A, spool),
+                                      c.A_i, c.l_A, c.rho, c.g)
+        dy[QB] = flow_rate_derivative(y[QB], p_b - down_b, throttled_loss(c.lambda_B, spool),
+                                      c.A_i, c.l_B, c.rho, c.g)
+    else:
+        dy[QA] = 0.0
+        dy[QB] = 0.0
+
+    # Chambers, eqs. (2), (3); dead length alpha keeps the volumes positive.
+    vol_a = (c.L - x + c.alpha) * c.B_A
+    vol_b = (x + c.alpha) * c.B_B
+    e_a = bulk_modulus(p_a, c.c1, c.c2, c.c3, c.E_max, c.P_max)
+    e_b = bulk_modulus(p_b, c.c1, c.c2, c.c3, c.E_max, c.P_max)
+    dy[PA] = pressure_derivative(e_a, vol_a, y[QA] + c.B_A * v)
+    dy[PB] = pressure_derivative(e_b, vol_b, -(y[QB] + c.B_B * v))
+
+    # Piston, eqs. (5), (6); held at a cap it does not move.
+    if contact == 0:
+        dy[X] = v
+        dy[V] = acceleration(hydraulic_force(p_a, p_b, c.B_A, c.B_B), v, c.m, c.c4, c.c5, c.c6)
+    else:
+        dy[X] = 0.0
+        dy[V] = 0.0
+
+    # Valves.
+    dy[PS] = lag_derivative(y[PS], p_set, c.tau_prv)
+    dy[S] = lag_derivative(spool, u_cmd, c.tau_spool)
+
+
+@njit(cache=True)
+def stiff_diagonal(y, contact, c, d):
+    """The stiff diagonal Jacobian entries [1/s] used by the W-method (others 0)."""
+    d[:] = 0.0
+    if contact == 0:
+        d[V] = friction_stiffness(y[V], c.c4, c.c5, c.c6, c.m)
+    spool = y[S]
+    if ports_open(spool, c):
+        d[QA] = flow_rate_stiffness(y[QA], throttled_loss(c.lambda_A, spool), c.A_i, c.l_A, c.g)
+        d[QB] = flow_rate_stiffness(y[QB], throttled_loss(c.lambda_B, spool), c.A_i, c.l_B, c.g)
+    d[PS] = -1.0 / c.tau_prv
+    d[S] = -1.0 / c.tau_spool
+
+
+def rhs_array(y, contact, p_set, u_cmd, c) -> np.ndarray:
+    """Python-friendly rhs (allocates): used by the stiff reference and tests."""
+    dy = np.empty(N_STATES)
+    rhs(np.asarray(y, dtype=np.float64), int(contact), float(p_set), float(u_cmd), c, dy)
+    return dy

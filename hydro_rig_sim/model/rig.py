@@ -1,0 +1,121 @@
+"""Rig: the plant with its state, time and contact mode, advanced tick by tick."""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from hydro_rig_sim.errors import ModelDivergedError, ParameterError
+from hydro_rig_sim.model.integrator import OK, advance, initial_contact
+from hydro_rig_sim.model.parameters import GEOMETRY_FIELDS, RigParameters
+from hydro_rig_sim.model.plant import PA, PB, Coefficients, Contact, net_force
+
+EVENT_BUFFER = 256
+
+
+class RigState(NamedTuple):
+    """Physical state (SI, gauge): piston, chambers, lines, valves."""
+    x: float = 0.2        # m, piston position (0..L)
+    v: float = 0.0        # m/s
+    p_a: float = 0.0      # Pa
+    p_b: float = 0.0      # Pa
+    q_a: float = 0.0      # m^3/s into chamber A
+    q_b: float = 0.0      # m^3/s out of chamber B
+    p_prv: float = 0.0    # Pa, PRV outlet = supply pressure P_s
+    spool: float = 1.0    # -, BDCV spool position
+
+
+class Impact(NamedTuple):
+    t: float          # s
+    cap: float        # m, 0 or L
+    v_before: float   # m/s
+    v_after: float    # m/s
+
+
+def default_initial_state(params: RigParameters) -> RigState:
+    """Piston at rest at x = L (chamber A empty), everything unpressurised, BDCV open."""
+    return RigState(x=params.L)
+
+
+def check_state(state: RigState, params: RigParameters) -> None:
+    values = np.asarray(state, dtype=float)
+    for name, value in zip(RigState._fields, values):
+        if not np.isfinite(value):
+            raise ParameterError(f"initial state {name}: must be finite (got {value})")
+    if not 0.0 <= state.x <= params.L:
+        raise ParameterError(f"initial state x: must be within [0, L={params.L:g}] m (got {state.x:g})")
+    for name in ("p_a", "p_b", "p_prv"):
+        if getattr(state, name) < params.P_v:
+            raise ParameterError(f"initial state {name}: below the cavitation floor P_v={params.P_v:g} Pa")
+    if abs(state.spool) > 1.0:
+        raise ParameterError(f"initial state spool: must be within [-1, 1] (got {state.spool:g})")
+
+
+class Rig:
+    """The rig model advanced with piecewise-constant commands.
+
+    advance() integrates with the fixed-step W-method (integrator.py); impacts
+    are collected in ``impacts``.
+    """
+
+    def __init__(self, params: RigParameters, initial: RigState | None = None):
+        self._params = params
+        self._coeffs = Coefficients.from_parameters(params)
+        self._events = np.zeros((EVENT_BUFFER, 4))
+        self.reset(initial)
+
+    @property
+    def params(self) -> RigParameters:
+        return self._params
+
+    def reset(self, initial: RigState | None = None) -> None:
+        state = initial if initial is not None else default_initial_state(self._params)
+        check_state(state, self._params)
+        self._initial = state
+        self._y = np.array(state, dtype=np.float64)
+        self._contact = int(initial_contact(self._y, self._coeffs))
+        self.t = 0.0
+        self.impacts: list[Impact] = []
+
+    def set_parameters(self, params: RigParameters) -> None:
+        """Live change of the valve parameters; geometry and fluid are read-only."""
+        for name in GEOMETRY_FIELDS:
+            if getattr(params, name) != getattr(self._params, name):
+                raise ParameterError(f"{name}: read-only while the rig runs")
+        self._params = params
+        self._coeffs = Coefficients.from_parameters(params)
+
+    def advance(self, duration: float, prv_setpoint: float, bdcv_command: float) -> None:
+        """Integrate over duration [s] with the PRV setpoint [Pa] and BDCV command [-] held."""
+        if not duration > 0.0:
+            raise ValueError(f"duration: must be > 0 (got {duration})")
+        contact, n_events, status = advance(
+            self._y, self._contact, self.t, float(duration), float(prv_setpoint),
+            float(bdcv_command), self._coeffs, self._params.dt, self._events, 0)
+        self._contact = int(contact)
+        self.impacts.extend(Impact(*row) for row in self._events[:min(n_events, EVENT_BUFFER)])
+        if status != OK:
+            raise ModelDivergedError(
+                f"model state became non-finite near t={self.t:.6f} s; last finite state kept")
+        self.t += duration
+
+    @property
+    def state(self) -> RigState:
+        y = self._y.copy()
+        y[PA] = max(y[PA], self._params.P_v)
+        y[PB] = max(y[PB], self._params.P_v)
+        return RigState(*map(float, y))
+
+    @property
+    def contact(self) -> Contact:
+        return Contact(self._contact)
+
+    @property
+    def net_force(self) -> float:
+        """Hydraulic force on the piston in +x [N]: -P_A B_A + P_B B_B."""
+        return float(net_force(self._y, self._coeffs))
+
+    @property
+    def raw_state(self) -> np.ndarray:
+        """Integrator state incl. the vapour-cavity part of the pressure states (copy)."""
+        return self._y.copy()
