@@ -1,0 +1,5 @@
+import sys
+
+from hydro_rig_sim.cli import main
+
+sys.exit(main())

@@ -1,0 +1,142 @@
+"""`hydro_rig`: offline simulator and tools (simulate, params, record, plot).
+
+User errors (bad parameter, scenario or file) print one line `hydro_rig: error: ...`
+and exit with status 2; never a traceback.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import yaml
+
+from hydro_rig_sim.errors import HydroRigError, ParameterError
+from hydro_rig_sim.model import RigParameters
+from hydro_rig_sim.scenarios import BUILT_IN, load_scenario
+
+
+def load_parameters(path: str | None) -> RigParameters:
+    """RigParameters from a YAML file: flat ``{symbol: value}`` or a ROS 2 parameter file
+    (``<node>: ros__parameters: plant: {...}``, or flat ``plant.<symbol>`` keys)."""
+    if path is None:
+        return RigParameters.defaults()
+    try:
+        text = Path(path).read_text()
+    except OSError as exc:
+        raise ParameterError(f"--params {path}: cannot read ({exc.strerror})") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark else ""
+        raise ParameterError(f"--params {path}: malformed YAML{where}") from None
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ParameterError(f"--params {path}: must be a mapping of parameter: value")
+    return RigParameters.from_mapping(plant_section(data))
+
+
+def plant_section(data: dict) -> dict:
+    """The plant parameters of a flat or ROS 2 parameter-file mapping."""
+    for value in data.values():
+        if isinstance(value, dict) and "ros__parameters" in value:
+            data = value["ros__parameters"] or {}
+            break
+    if "plant" in data and isinstance(data["plant"], dict):
+        return data["plant"]
+    dotted = {k[len("plant."):]: v for k, v in data.items() if k.startswith("plant.")}
+    return dotted or data
+
+
+def cmd_params(args) -> int:
+    params = load_parameters(args.params)
+    units = {name: (unit, symbol) for name, unit, _, symbol, _, _ in RigParameters.describe()}
+    lines = ["# hydro_rig_sim resolved parameters (SI); comment = unit, paper symbol or 'own'"]
+    for name, value in params.as_dict().items():
+        unit, symbol = units[name]
+        lines.append(f"{name}: {value!r}  # [{unit}] {'paper' if symbol else 'own'}")
+    print("\n".join(lines))
+    return 0
+
+
+def cmd_simulate(args) -> int:
+    from hydro_rig_sim.analysis import summary
+    from hydro_rig_sim.simulation import simulate, write_csv
+
+    params = load_parameters(args.params)
+    if len(args.scenario) > 1:
+        raise ParameterError("several scenarios need a dataset output (--bag)")
+    scenario = load_scenario(args.scenario[0])
+    if args.rate <= 0 or (args.duration is not None and args.duration <= 0):
+        raise ParameterError("--rate and --duration must be > 0")
+    for path in (args.csv, args.plot):
+        if path and not Path(path).resolve().parent.is_dir():
+            raise ParameterError(f"{path}: folder does not exist")
+    result = simulate(scenario, params, args.duration, args.rate)
+    if args.csv:
+        write_csv(result, args.csv)
+    if args.plot:
+        from hydro_rig_sim.plotting import plot_pressures_and_flows
+        plot_pressures_and_flows(args.plot, [("", result.t, result.columns, "-")],
+                                 f"hydro_rig_sim: scenario '{scenario.name}'")
+    print(format_summary(scenario.name, result.t[-1], summary(result.t, result.columns,
+                                                             result.impacts)))
+    return 0
+
+
+def format_summary(name: str, duration: float, s: dict) -> str:
+    if s["impact_time"] is None:
+        return f"scenario {name}: {duration:.3f} s simulated, no impact at the caps"
+    st = s["steady"]
+    lines = [f"scenario {name}: {duration:.3f} s simulated",
+             f"  first impact at the cap: t = {s['impact_time']:.4f} s ({s['impacts']} impacts in all)",
+             f"  steady stroke before impact: P_A = {st['p_a'] / 1e5:.3f} bar, "
+             f"P_B = {st['p_b'] / 1e5:.3f} bar, Q_A = {st['q_a'] * 6e4:.2f} l/min, "
+             f"Q_B = {st['q_b'] * 6e4:.2f} l/min"]
+    if "frequency_p_a" in s:
+        lines.append(f"  P_A oscillation after impact: {s['frequency_p_a']:.2f} Hz")
+    if "p2p_p_a_1s" in s:
+        lines.append(f"  P_A peak-to-peak 1 s after impact: {s['p2p_p_a_1s'] / 1e5:.3f} bar")
+    return "\n".join(lines)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="hydro_rig", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    sim = sub.add_parser("simulate", help="run a scenario offline, faster than real time")
+    sim.add_argument("--scenario", nargs="+", default=["paper"], metavar="NAME|FILE",
+                     help=f"built-in ({', '.join(BUILT_IN)}) or YAML file; several make a dataset")
+    sim.add_argument("--params", metavar="FILE", help="parameter YAML (flat or ROS 2 params file)")
+    sim.add_argument("--duration", type=float, metavar="S", help="simulated time [s] (default: scenario's)")
+    sim.add_argument("--rate", type=float, default=1000.0, metavar="HZ", help="sample rate [Hz]")
+    sim.add_argument("--csv", metavar="FILE", help="write t,x,v,p_a,p_b,q_a,q_b,p_prv,u_bdcv (SI, gauge)")
+    sim.add_argument("--plot", metavar="FILE.png", help="pressures [bar] and flows [l/min] vs time")
+    sim.set_defaults(func=cmd_simulate)
+
+    par = sub.add_parser("params", help="print the resolved parameters as YAML")
+    par.add_argument("--params", metavar="FILE")
+    par.set_defaults(func=cmd_params)
+
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except HydroRigError as exc:
+        print(f"hydro_rig: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+    except BrokenPipeError:
+        sys.stderr.close()   # output piped into e.g. head: not an error
+        return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,121 @@
+"""RigEmulator: one tick = commands -> valves -> plant -> sensors.
+
+The ROS-free tick loop shared by the node and the offline bag writer, so both
+produce the same samples for the same seed and parameters. Tick k advances the
+model from (k-1)T to kT with the commands in force at the start of the tick
+(a command takes effect at the next tick after it arrives).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from hydro_rig_sim.model import Rig, RigParameters
+from hydro_rig_sim.model.rig import default_initial_state
+from hydro_rig_sim.scenarios import Scenario
+from hydro_rig_sim.sensors import SensorBank, SensorParameters, default_sensor_parameters
+
+INPUTS = ("prv", "bdcv")
+
+
+@dataclass(frozen=True)
+class TickSample:
+    index: int         # 1-based tick count since start/reset
+    stamp_ns: int      # index * period, simulation time [ns]
+    truth: dict        # p_a, p_b, p_prv [Pa gauge], q_a, q_b [m^3/s], x [m], v [m/s], force [N], contact
+    sensors: dict      # name -> reading (SI, gauge) or None when not due
+    variances: dict    # name -> sensor noise variance (SI^2)
+
+
+class RigEmulator:
+    def __init__(self, rig_params: RigParameters | None = None,
+                 sensor_params: dict[str, SensorParameters] | None = None,
+                 sample_rate_hz: float = 1000.0, seed: int = 0,
+                 scenario: Scenario | None = None,
+                 initial_prv_setpoint: float = 0.0, initial_bdcv_command: float = 1.0):
+        if not (math.isfinite(sample_rate_hz) and sample_rate_hz > 0):
+            raise ValueError(f"sample_rate_hz: must be > 0 (got {sample_rate_hz})")
+        self.period_ns = round(1e9 / sample_rate_hz)
+        self.period = self.period_ns * 1e-9
+        self.scenario = scenario
+        params = rig_params or RigParameters.defaults()
+        self._initial = scenario.initial_state(params) if scenario else default_initial_state(params)
+        self.rig = Rig(params, self._initial)
+        self.sensors = SensorBank(sensor_params or default_sensor_parameters(), sample_rate_hz, seed)
+        self._defaults = {"prv": float(initial_prv_setpoint), "bdcv": float(initial_bdcv_command)}
+        for name, value in self._defaults.items():
+            reason = self._check(name, value)
+            if reason:
+                raise ValueError(f"{name}.initial: {reason}")
+        self.reset()
+
+    # -- commands -------------------------------------------------------------
+    def command_prv(self, value: float, received_at: float | None = None) -> str | None:
+        """PRV outlet pressure setpoint [Pa gauge]; returns None or why it was changed/refused."""
+        return self._command("prv", value, received_at)
+
+    def command_bdcv(self, value: float, received_at: float | None = None) -> str | None:
+        """BDCV spool command [-1, 1]; returns None or why it was changed/refused."""
+        return self._command("bdcv", value, received_at)
+
+    def _limits(self, name):
+        return (0.0, self.rig.params.p_prv_max) if name == "prv" else (-1.0, 1.0)
+
+    def _check(self, name, value):
+        low, high = self._limits(name)
+        if not math.isfinite(value):
+            return f"{value} is not finite: rejected, last valid command stays"
+        if not low <= value <= high:
+            return f"{value:g} outside [{low:g}, {high:g}]: clamped"
+        return None
+
+    def _command(self, name, value, received_at):
+        value = float(value)
+        reason = self._check(name, value)
+        if reason and "rejected" in reason:
+            return reason
+        low, high = self._limits(name)
+        self._commands[name] = min(max(value, low), high)
+        self._from_scenario[name] = False
+        self.last_command_time_s[name] = self.t if received_at is None else received_at
+        return reason
+
+    @property
+    def prv_setpoint(self) -> float:
+        return self._commands["prv"]
+
+    @property
+    def bdcv_command(self) -> float:
+        return self._commands["bdcv"]
+
+    # -- time -----------------------------------------------------------------
+    @property
+    def t(self) -> float:
+        return self.index * self.period_ns * 1e-9
+
+    def reset(self) -> None:
+        """Back to the initial state, default commands, scenario playback, sensor streams."""
+        self.rig.reset(self._initial)
+        self.sensors.reset()
+        self.index = 0
+        self._commands = dict(self._defaults)
+        self._from_scenario = {name: self.scenario is not None for name in INPUTS}
+        self.last_command_time_s = {name: None for name in INPUTS}
+
+    def set_rig_parameters(self, params: RigParameters) -> None:
+        self.rig.set_parameters(params)
+
+    def tick(self) -> TickSample:
+        t0 = self.t
+        if self._from_scenario["prv"]:
+            self._commands["prv"] = float(self.scenario.prv_setpoint(t0))
+        if self._from_scenario["bdcv"]:
+            self._commands["bdcv"] = float(self.scenario.bdcv_command(t0))
+        self.rig.advance(self.period, self._commands["prv"], self._commands["bdcv"])
+        self.index += 1
+        s = self.rig.state
+        truth = {"p_a": s.p_a, "p_b": s.p_b, "p_prv": s.p_prv, "q_a": s.q_a, "q_b": s.q_b,
+                 "x": s.x, "v": s.v, "force": self.rig.net_force, "contact": self.rig.contact}
+        readings = self.sensors.sample(self.index, truth)
+        variances = {name: self.sensors.variance(name) for name in readings}
+        return TickSample(self.index, self.index * self.period_ns, truth, readings, variances)

@@ -1,0 +1,63 @@
+"""Offline simulation of a scenario, faster than real time; CSV output."""
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass
+
+import numpy as np
+
+from hydro_rig_sim.errors import ModelDivergedError
+from hydro_rig_sim.model import Impact, RigParameters
+from hydro_rig_sim.model.integrator import OK, SAMPLE_COLUMNS, initial_contact, run_samples
+from hydro_rig_sim.model.plant import Coefficients
+from hydro_rig_sim.model.rig import check_state
+from hydro_rig_sim.scenarios import Scenario
+
+CSV_COLUMNS = ("t", "x", "v", "p_a", "p_b", "q_a", "q_b", "p_prv", "u_bdcv")
+MAX_IMPACTS = 100_000
+
+
+@dataclass
+class SimulationResult:
+    t: np.ndarray               # s, sample instants k / rate
+    columns: dict               # CSV_COLUMNS[1:] + "contact" -> arrays (SI, gauge)
+    impacts: list               # list of Impact
+    commands: dict              # "prv_setpoint", "bdcv_command" arrays, held on (t_k, t_k+1]
+
+
+def simulate(scenario: Scenario, params: RigParameters | None = None, duration: float | None = None,
+             rate_hz: float = 1000.0) -> SimulationResult:
+    """Run scenario at rate_hz samples per second (commands sampled at the same rate)."""
+    params = params or RigParameters.defaults()
+    duration = scenario.duration if duration is None else duration
+    if not duration > 0 or not rate_hz > 0:
+        raise ValueError(f"duration and rate must be > 0 (got {duration}, {rate_hz})")
+    n = int(round(duration * rate_hz))
+    period = 1.0 / rate_hz
+    times = np.arange(n + 1) * period
+    p_set, u_cmd = scenario.commands(times[:-1])
+    p_set = np.clip(p_set, 0.0, params.p_prv_max)
+    initial = scenario.initial_state(params)
+    check_state(initial, params)
+    coeffs = Coefficients.from_parameters(params)
+    y = np.array(initial, dtype=np.float64)
+    samples = np.zeros((n + 1, SAMPLE_COLUMNS))
+    events = np.zeros((MAX_IMPACTS, 4))
+    _, n_events, status, rows = run_samples(y, initial_contact(y, coeffs), period, p_set, u_cmd,
+                                            coeffs, params.dt, samples, events)
+    if status != OK:
+        raise ModelDivergedError(f"model state became non-finite near t={rows * period:.4f} s")
+    names = CSV_COLUMNS[1:] + ("contact",)
+    columns = {name: samples[:, i + 1] for i, name in enumerate(names)}
+    impacts = [Impact(*map(float, row)) for row in events[:min(n_events, MAX_IMPACTS)]]
+    return SimulationResult(samples[:, 0], columns, impacts,
+                            {"prv_setpoint": p_set, "bdcv_command": u_cmd})
+
+
+def write_csv(result: SimulationResult, path: str) -> None:
+    """Header row + one row per sample, SI units, gauge pressures; u_bdcv = spool position."""
+    with open(path, "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(CSV_COLUMNS)
+        data = np.column_stack([result.t] + [result.columns[name] for name in CSV_COLUMNS[1:]])
+        writer.writerows(data.tolist())
