@@ -1,0 +1,1 @@
+"""rosbag2 (v9, MCAP) support: offline bags, datasets, live recording, plotting."""

@@ -1,0 +1,192 @@
+"""argparse wiring for the bag commands of ``hydro_rig`` (called from hydro_rig_sim/cli.py).
+
+* ``add_record_parser(subparsers)``  -> ``hydro_rig record [--out DIR] [--duration S] [TOPIC ...]``
+* ``add_plot_parser(subparsers)``    -> ``hydro_rig plot BAG_OR_CSV [--out FILE.png] [--topics ...]``
+* ``add_dataset_arguments(parser)``  -> ``--bag/--sweep/--seeds/--jobs/...`` on ``simulate``;
+  ``simulate_to_bags(args, params)`` runs them (``args.bag`` set).
+
+Handlers raise ``BagError`` (a ``HydroRigError``) for user errors: the main CLI prints it as
+one line and exits non-zero.
+"""
+
+from __future__ import annotations
+
+import shlex
+import sys
+import time
+from pathlib import Path
+
+from .storage import BagError
+
+
+def _default_bag_name() -> str:
+    return time.strftime('rosbag2_%Y_%m_%d-%H_%M_%S')
+
+
+# --------------------------------------------------------------------------------------------
+# record
+# --------------------------------------------------------------------------------------------
+
+def add_record_parser(subparsers):
+    p = subparsers.add_parser(
+        'record', help='record the rig node\'s topics into a rosbag2 (MCAP) bag',
+        description='Record topics of a running hydro_rig node into a new rosbag2 v9 bag '
+                    '(MCAP storage). Default: every topic of the topic table that the node '
+                    'publishes (any namespace). Ctrl-C or SIGTERM finishes the bag.')
+    p.add_argument('topics', nargs='*', metavar='TOPIC',
+                   help='topics to record (relative names resolve in the rig node\'s namespace); '
+                        'default: all the rig publishes')
+    p.add_argument('--out', '-o', metavar='DIR',
+                   help='new bag directory (default: rosbag2_<date>-<time>)')
+    p.add_argument('--duration', '-d', type=float, metavar='S',
+                   help='stop after S seconds (sim seconds with --use-sim-time)')
+    p.add_argument('--wait', type=float, default=10.0, metavar='S',
+                   help='how long to wait for the node / topics to appear (default 10)')
+    p.add_argument('--use-sim-time', action='store_true',
+                   help='bag time = /clock (waits for the first /clock); default: receive time')
+    p.add_argument('--namespace', metavar='NS', help='only the rig node in this namespace')
+    p.add_argument('--node', default='hydro_rig', metavar='NAME',
+                   help='rig node name to discover (default hydro_rig)')
+    p.add_argument('--queue-depth', type=int, default=10000, metavar='N',
+                   help='subscription history depth per topic (default 10000)')
+    p.add_argument('--quiet', '-q', action='store_true', help='no progress output')
+    p.add_argument('--recover', metavar='DIR',
+                   help='repair a crashed recording DIR (no metadata.yaml) and exit')
+    p.set_defaults(func=cmd_record)
+    return p
+
+
+def cmd_record(args) -> int:
+    from .recorder import Recorder
+    from .storage import recover_bag
+
+    if args.recover:
+        counts = recover_bag(args.recover)
+        total = sum(counts.values())
+        print(f'recovered {args.recover}: {total} messages on {len(counts)} topics; '
+              'original kept as *.mcap.crashed')
+        return 0
+    if args.queue_depth < 1:
+        raise BagError('--queue-depth must be >= 1')
+    out = Path(args.out or _default_bag_name())
+    rec = Recorder(out, args.topics, duration=args.duration, wait=args.wait,
+                   node_name=args.node, namespace=args.namespace,
+                   use_sim_time=args.use_sim_time, queue_depth=args.queue_depth,
+                   progress=None if args.quiet else sys.stderr)
+    try:
+        result = rec.run()
+    except BagError:
+        raise
+    except Exception as err:  # rclpy / DDS failures: one line, not a traceback
+        raise BagError(f'record failed: {type(err).__name__}: {err}') from None
+    print(f'bag {result.path}: {result.messages} messages on {len(result.counts)} topics, '
+          f'{result.elapsed_s:.1f} s, {result.bytes / 1e6:.2f} MB (stopped by {result.stopped_by})')
+    return 0
+
+
+# --------------------------------------------------------------------------------------------
+# plot
+# --------------------------------------------------------------------------------------------
+
+def add_plot_parser(subparsers):
+    p = subparsers.add_parser(
+        'plot', help='plot pressures [bar] and flows [l/min] from a bag or simulate CSV',
+        description='Pressures (bar gauge; bags hold absolute Pa, ambient is subtracted) and '
+                    'flows (l/min) against time: P_A/P_B, Q_A/Q_B and P_PRV panels as in the '
+                    'paper\'s Figs. 3, 4, 6 and 7; sensors and ground truth overlaid.')
+    p.add_argument('source', metavar='BAG_OR_CSV', help='bag directory (or its .mcap) or CSV')
+    p.add_argument('--out', '-o', metavar='FILE.png', help='default: <source>.png')
+    p.add_argument('--topics', nargs='+', metavar='TOPIC',
+                   help='only these topics (e.g. sensors/p_a ground_truth/p_a)')
+    p.add_argument('--ambient', type=float, metavar='PA',
+                   help='ambient pressure subtracted from bag pressures (default: from the bag, '
+                        'else 101325)')
+    p.add_argument('--title', help='figure title')
+    p.set_defaults(func=cmd_plot)
+    return p
+
+
+def cmd_plot(args) -> int:
+    from .plot import plot_file
+
+    out = plot_file(args.source, args.out, args.topics, ambient=args.ambient, title=args.title)
+    print(f'wrote {out}')
+    return 0
+
+
+# --------------------------------------------------------------------------------------------
+# simulate --bag (offline bags and datasets)
+# --------------------------------------------------------------------------------------------
+
+def add_dataset_arguments(parser) -> None:
+    """Add the bag/dataset options to the ``simulate`` parser."""
+    g = parser.add_argument_group(
+        'bags and datasets',
+        'With --bag, write rosbag2 (v9, MCAP) bags with the topics the live node publishes. '
+        'One scenario, no sweep, one seed: DIR is that bag. Several scenarios, any --sweep or '
+        'several --seeds: DIR is a dataset (one bag per case + index.csv/index.yaml), cases '
+        'run in parallel.')
+    g.add_argument('--bag', metavar='DIR', help='write a bag (or a dataset) to this new directory')
+    g.add_argument('--sweep', action='append', default=[], metavar='NAME=V1,V2,...',
+                   help='sweep a parameter (RigParameters name, or supply = PRV setpoint Pa); '
+                        'also NAME=START:STOP:N; repeatable (Cartesian product)')
+    g.add_argument('--seeds', default=None, metavar='LIST',
+                   help='sensor-noise seeds, e.g. 0,1,2 or 0-9 (default 0)')
+    g.add_argument('--seed', type=int, default=None, help='single seed (same as --seeds N)')
+    g.add_argument('--jobs', '-j', type=int, default=None, metavar='N',
+                   help='parallel cases (default: number of cores)')
+    g.add_argument('--no-ground-truth', action='store_true', help='sensor topics only')
+    g.add_argument('--no-clock', action='store_true', help='no /clock topic')
+    g.add_argument('--namespace', default='/', metavar='NS',
+                   help='node namespace the topic names are resolved in (default /)')
+
+
+def simulate_to_bags(args, params=None) -> int:
+    """Handler for ``simulate --bag DIR``; ``params``: the resolved RigParameters (--params)."""
+    from .dataset import parse_seeds, run_dataset
+    from .offline import write_offline_bag
+
+    if args.seed is not None and args.seeds is not None:
+        raise BagError('give --seed or --seeds, not both')
+    seeds = parse_seeds(str(args.seed) if args.seed is not None else args.seeds)
+    rate = getattr(args, 'rate', 1000.0)
+    base = _overrides(params)
+    scenarios = list(args.scenario) if isinstance(args.scenario, (list, tuple)) else [args.scenario]
+    if len(scenarios) == 1 and not args.sweep and len(seeds) == 1:
+        from hydro_rig_sim.bags.offline import make_emulator
+        from hydro_rig_sim.scenarios import load_scenario
+
+        from .storage import check_output_dir
+
+        check_output_dir(Path(args.bag))
+        emu = make_emulator(load_scenario(scenarios[0]), seeds[0], parameters=params,
+                            sample_rate_hz=rate)
+        res = write_offline_bag(args.bag, emu, args.duration, seeds[0], parameters=base,
+                                ground_truth=not args.no_ground_truth, clock=not args.no_clock,
+                                namespace=args.namespace)
+        print(f'bag {res.path}: {res.ticks} ticks, {res.messages} messages, '
+              f'{res.bytes / 1e6:.2f} MB in {res.wall_s:.2f} s '
+              f'({res.duration_s / res.wall_s:.1f}x real time)')
+        return 0
+    res = run_dataset(args.bag, scenarios, args.sweep, seeds, base=base, duration=args.duration,
+                      sample_rate_hz=rate, jobs=args.jobs,
+                      ground_truth=not args.no_ground_truth, clock=not args.no_clock,
+                      namespace=args.namespace, command=shlex.join(sys.argv))
+    failed = res.failed
+    print(f'dataset {res.out_dir}: {len(res.rows) - len(failed)}/{len(res.rows)} bags in '
+          f'{res.wall_s:.1f} s; index: {res.out_dir / "index.csv"}')
+    if failed:
+        print(f'hydro_rig: error: {len(failed)} case(s) failed, first: {failed[0]["case_id"]}: '
+              f'{failed[0]["status"]}', file=sys.stderr)
+        return 1
+    return 0
+
+
+def _overrides(params) -> dict:
+    """RigParameters -> {name: value} of the fields that differ from the defaults."""
+    if params is None:
+        return {}
+    from hydro_rig_sim.model import RigParameters
+
+    default = RigParameters.defaults().as_dict()
+    return {k: v for k, v in params.as_dict().items() if default.get(k) != v}

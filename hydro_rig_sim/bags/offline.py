@@ -1,0 +1,163 @@
+"""Offline bags: run the emulator tick loop as fast as the model runs and write what the live
+node would publish (same topics, types, stamps, QoS metadata) into a rosbag2 v9 MCAP bag.
+
+Messages come from ``hydro_rig_sim.ros.messages.tick_messages`` (the single TickSample -> ROS
+mapping shared with the node) and are serialized with ``rclpy.serialization.serialize_message``
+(no ``rclpy.init`` needed). Bag time of every message = the sample stamp (sim time since start,
+``sample.stamp_ns``); ``/clock`` carries the same time, like the node with ``publish_clock``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Mapping
+
+from .storage import BagError, BagWriter, TopicSpec
+from .topics import CLOCK_TOPIC, DIAGNOSTICS_TOPIC, published_topics
+
+DEFAULT_AMBIENT_PRESSURE = 101325.0
+
+
+@dataclass
+class OfflineResult:
+    path: Path
+    ticks: int
+    counts: dict[str, int]
+    duration_s: float          # simulated
+    wall_s: float              # elapsed
+    bytes: int
+    parameters: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def messages(self) -> int:
+        return sum(self.counts.values())
+
+
+def make_emulator(scenario: Any = 'paper', seed: int = 0, *,
+                  parameters: Mapping[str, float] | RigParameters | None = None,
+                  sensor_parameters: Mapping[str, Any] | None = None,
+                  sample_rate_hz: float = 1000.0):
+    """Build a ``RigEmulator`` the way the node does: scenario (name, YAML path or object),
+    rig parameter overrides (paper symbols / own names, see ``RigParameters.from_mapping``),
+    sensor parameters (default ``default_sensor_parameters()``), seed."""
+    from hydro_rig_sim.emulator import RigEmulator
+    from hydro_rig_sim.model import RigParameters
+    from hydro_rig_sim.scenarios import load_scenario
+    from hydro_rig_sim.sensors import default_sensor_parameters
+
+    sc = load_scenario(scenario) if isinstance(scenario, (str, Path)) else scenario
+    params = (parameters if isinstance(parameters, RigParameters)
+              else RigParameters.from_mapping(dict(parameters or {})))
+    sensors = dict(default_sensor_parameters())
+    if sensor_parameters:
+        sensors.update(sensor_parameters)
+    return RigEmulator(params, sensors, sample_rate_hz=sample_rate_hz, seed=int(seed),
+                       scenario=sc)
+
+
+def write_offline_bag(out_dir: Path | str,
+                      emulator_factory_or_scenario: Any = 'paper',
+                      duration: float | None = None,
+                      seed: int = 0, *,
+                      parameters: Mapping[str, float] | None = None,
+                      sensor_parameters: Mapping[str, Any] | None = None,
+                      sample_rate_hz: float = 1000.0,
+                      ambient_pressure: float = DEFAULT_AMBIENT_PRESSURE,
+                      namespace: str = '/',
+                      ground_truth: bool = True,
+                      clock: bool = True,
+                      diagnostics: bool = False,
+                      custom_data: Mapping[str, str] | None = None,
+                      progress: Callable[[int, int], None] | None = None) -> OfflineResult:
+    """Write one offline bag and return what was written.
+
+    ``emulator_factory_or_scenario``: a scenario (name such as ``"paper"``, YAML path or
+    ``Scenario``), a ready ``RigEmulator``, or a callable ``factory(seed) -> RigEmulator``.
+    ``duration``: simulated seconds (default: the scenario's duration).
+    ``progress(done_ticks, total_ticks)`` is called now and then (e.g. a tqdm update).
+    """
+    from rclpy.serialization import serialize_message
+    from rosgraph_msgs.msg import Clock
+
+    from hydro_rig_sim.ros.messages import stamp_from_ns, tick_messages
+
+    src = emulator_factory_or_scenario
+    if hasattr(src, 'tick'):
+        emu = src
+    elif callable(src) and not hasattr(src, 'prv_setpoint'):
+        emu = src(seed)
+    else:
+        emu = make_emulator(src, seed, parameters=parameters,
+                            sensor_parameters=sensor_parameters, sample_rate_hz=sample_rate_hz)
+    scenario = getattr(emu, 'scenario', None)
+    if duration is None:
+        duration = getattr(scenario, 'duration', None) if scenario is not None else None
+        if duration is None:
+            raise BagError('no duration given and the emulator has no scenario duration')
+    if not (duration > 0 and math.isfinite(duration)):
+        raise BagError(f'duration must be > 0 s (got {duration})')
+    rate = float(getattr(emu, 'sample_rate_hz', sample_rate_hz))
+    n_ticks = int(round(duration * rate))
+
+    topics = published_topics(ground_truth=ground_truth, diagnostics=diagnostics, clock=clock)
+    specs = [TopicSpec(t.resolved(namespace), t.msgtype, (t.offered_qos(),)) for t in topics]
+    rel_to_abs = {t.name: t.resolved(namespace) for t in topics}
+    meta = {
+        'hydro_rig_sim.writer': 'offline',
+        'hydro_rig_sim.seed': str(seed),
+        'hydro_rig_sim.scenario': str(getattr(scenario, 'name', src if isinstance(src, str) else '')),
+        'hydro_rig_sim.duration_s': repr(float(duration)),
+        'hydro_rig_sim.sample_rate_hz': repr(rate),
+        'hydro_rig_sim.ambient_pressure_pa': repr(float(ambient_pressure)),
+        'hydro_rig_sim.namespace': namespace,
+    }
+    if parameters:
+        meta['hydro_rig_sim.parameters'] = ','.join(f'{k}={v!r}' for k, v in parameters.items())
+    meta.update({str(k): str(v) for k, v in (custom_data or {}).items()})
+
+    diag_fn = _diagnostics_builder() if diagnostics else None
+    t0 = time.perf_counter()
+    ser = serialize_message
+    with BagWriter(out_dir, specs, custom_data=meta) as bag:
+        conns = {rel: (name, bag.connection(name)) for rel, name in rel_to_abs.items()}
+        clock_conn = conns.get(CLOCK_TOPIC)
+        diag_conn = conns.get(DIAGNOSTICS_TOPIC)
+        write = bag.write_conn
+        step = max(1, n_ticks // 200)
+        period_ns = int(round(1e9 / rate))
+        next_diag_ns = 0
+        for k in range(1, n_ticks + 1):
+            s = emu.tick()
+            stamp = int(s.stamp_ns)
+            if clock_conn is not None:
+                write(clock_conn[1], clock_conn[0], stamp, ser(Clock(clock=stamp_from_ns(stamp))))
+            for rel, msg in tick_messages(s, stamp, ambient_pressure, ground_truth):
+                name, conn = conns[rel]
+                write(conn, name, stamp, ser(msg))
+            if diag_conn is not None and diag_fn is not None and stamp >= next_diag_ns:
+                write(diag_conn[1], diag_conn[0], stamp, ser(diag_fn(emu, s, stamp)))
+                next_diag_ns = stamp + 1_000_000_000 - period_ns // 2
+            if progress is not None and k % step == 0:
+                progress(k, n_ticks)
+        counts = dict(bag.counts)
+    wall = time.perf_counter() - t0
+    path = Path(out_dir)
+    size = sum(p.stat().st_size for p in path.iterdir())
+    return OfflineResult(path, n_ticks, counts, n_ticks / rate, wall, size,
+                         dict(parameters or {}))
+
+
+def _diagnostics_builder():
+    """The node helper's DiagnosticArray builder, if ``hydro_rig_sim.ros.messages`` has one."""
+    try:
+        from hydro_rig_sim.ros import messages
+    except ImportError:
+        return None
+    for name in ('diagnostics_message', 'diagnostic_array', 'make_diagnostics'):
+        fn = getattr(messages, name, None)
+        if fn is not None:
+            return lambda emu, sample, stamp: fn(emu, sample, stamp)
+    return None

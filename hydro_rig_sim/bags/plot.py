@@ -1,0 +1,180 @@
+"""``hydro_rig plot BAG_OR_CSV``: pressures [bar gauge] and flows [l/min] against time.
+
+Layout of the paper's figures: P_A and P_B in one panel (Figs. 3 and 7), Q_A and Q_B in the
+next (Fig. 4), P_PRV in the last (Fig. 6). From a bag, sensor readings (thin, light) and ground
+truth (solid) are overlaid; the bag holds absolute pressures (FluidPressure, Pa), the plot
+shows gauge = absolute - ambient (101325 Pa unless the bag's custom data says otherwise), as the
+axis label states. From the simulate CSV (``t,x,v,p_a,p_b,q_a,q_b,p_prv,u_bdcv``, SI, gauge)
+the columns are plotted as they are. matplotlib with the Agg backend (no display needed).
+"""
+
+from __future__ import annotations
+
+import csv
+from collections import defaultdict
+from pathlib import Path
+from typing import Sequence
+
+from .storage import BagError
+
+PA_PER_BAR = 1e5
+LMIN_PER_M3S = 60_000.0
+DEFAULT_AMBIENT = 101325.0
+SIGNALS = ('p_a', 'p_b', 'p_prv', 'q_a', 'q_b')
+KINDS = ('sensors', 'ground_truth')
+LABELS = {'p_a': 'P_A', 'p_b': 'P_B', 'p_prv': 'P_PRV', 'q_a': 'Q_A', 'q_b': 'Q_B'}
+COLOURS = {'p_a': 'C0', 'p_b': 'C3', 'p_prv': 'C2', 'q_a': 'C0', 'q_b': 'C3'}
+
+
+def _classify(topic: str) -> tuple[str, str] | None:
+    """'/ns/sensors/p_a' -> ('sensors', 'p_a'); None for other topics."""
+    parts = topic.strip('/').split('/')
+    if len(parts) >= 2 and parts[-2] in KINDS and parts[-1] in SIGNALS:
+        return parts[-2], parts[-1]
+    return None
+
+
+def _wanted(topic: str, selection: Sequence[str] | None) -> bool:
+    if not selection:
+        return True
+    return any(topic == s or topic.endswith('/' + s.strip('/')) for s in selection)
+
+
+def bag_custom_data(path: Path) -> dict:
+    import yaml
+
+    try:
+        info = yaml.safe_load((path / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+        return dict(info.get('custom_data') or {})
+    except (OSError, KeyError, TypeError, yaml.YAMLError):
+        return {}
+
+
+def load_bag(path: Path | str, topics: Sequence[str] | None = None,
+             ambient: float | None = None) -> tuple[dict, float, str]:
+    """``({(kind, signal): (t [s from bag start], values SI gauge)}, ambient, t-label)``."""
+    import numpy as np
+    from rosbags.rosbag2 import Reader
+
+    from .storage import jazzy_typestore
+
+    path = Path(path)
+    if path.is_file() and path.suffix == '.mcap':
+        path = path.parent
+    if not (path / 'metadata.yaml').exists():
+        raise BagError(f'{path}: no metadata.yaml (not a finished bag; a crashed recording can '
+                       'be repaired with: hydro_rig record --recover DIR)')
+    ts = jazzy_typestore()
+    series: dict = defaultdict(lambda: ([], []))
+    try:
+        with Reader(path) as reader:
+            amb = ambient
+            if amb is None:
+                amb = float(bag_custom_data(path).get('hydro_rig_sim.ambient_pressure_pa',
+                                                      DEFAULT_AMBIENT))
+            conns = [c for c in reader.connections
+                     if _classify(c.topic) and _wanted(c.topic, topics)]
+            if not conns:
+                have = ', '.join(sorted({c.topic for c in reader.connections})) or 'none'
+                raise BagError(f'{path}: no pressure/flow topic to plot (topics: {have})')
+            t0 = None
+            for conn, stamp, raw in reader.messages(connections=conns):
+                kind, sig = _classify(conn.topic)
+                msg = ts.deserialize_cdr(raw, conn.msgtype)
+                if conn.msgtype == 'sensor_msgs/msg/FluidPressure':
+                    value = msg.fluid_pressure - amb
+                else:
+                    value = msg.data
+                if t0 is None:
+                    t0 = stamp
+                ts_list, vs = series[(kind, sig)]
+                ts_list.append(stamp)
+                vs.append(value)
+    except BagError:
+        raise
+    except Exception as err:  # noqa: BLE001 - rosbags raises several types for bad bags
+        raise BagError(f'{path}: cannot read bag ({err})') from None
+    start = min(v[0][0] for v in series.values()) if series else 0
+    out = {k: ((np.asarray(t, dtype=np.int64) - start) * 1e-9, np.asarray(v, dtype=float))
+           for k, (t, v) in series.items()}
+    return out, amb, 'time since bag start [s]'
+
+
+def load_csv(path: Path | str, topics: Sequence[str] | None = None) -> dict:
+    import numpy as np
+
+    try:
+        with open(path, newline='') as f:
+            rows = list(csv.reader(f))
+    except OSError as err:
+        raise BagError(f'{path}: cannot read ({err.strerror})') from None
+    if not rows or 't' not in rows[0]:
+        raise BagError(f'{path}: not a simulate CSV (expected a header t,x,v,p_a,...)')
+    header = rows[0]
+    try:
+        data = np.array([[float(x) for x in r] for r in rows[1:] if r], dtype=float)
+    except ValueError:
+        raise BagError(f'{path}: non-numeric value in the CSV') from None
+    if data.size == 0:
+        raise BagError(f'{path}: no data rows')
+    t = data[:, header.index('t')]
+    out = {}
+    for sig in SIGNALS:
+        if sig in header and (not topics or any(s.strip('/').split('/')[-1] == sig
+                                                for s in topics)):
+            out[('ground_truth', sig)] = (t, data[:, header.index(sig)])
+    if not out:
+        raise BagError(f'{path}: none of the columns {", ".join(SIGNALS)}')
+    return out
+
+
+def plot_file(path: Path | str, out: Path | str | None = None,
+              topics: Sequence[str] | None = None, *, ambient: float | None = None,
+              title: str | None = None) -> Path:
+    """Plot a bag directory (or its .mcap) or a simulate CSV to a PNG; returns the PNG path."""
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    if not path.exists():
+        raise BagError(f'{path}: no such file or directory')
+    is_csv = path.is_file() and path.suffix.lower() == '.csv'
+    if is_csv:
+        data, amb, tlabel = load_csv(path, topics), None, 'time [s]'
+    else:
+        data, amb, tlabel = load_bag(path, topics, ambient)
+    if out is None:
+        out = (path.with_suffix('.png') if is_csv else path.parent / f'{path.name}.png')
+    out = Path(out)
+    if not out.parent.resolve().is_dir():
+        raise BagError(f'{out}: folder does not exist')
+
+    panels = [('pressure', ('p_a', 'p_b')), ('flow', ('q_a', 'q_b')), ('pressure', ('p_prv',))]
+    panels = [(unit, sigs) for unit, sigs in panels
+              if any((k, s) in data for k in KINDS for s in sigs)]
+    fig, axes = plt.subplots(len(panels), 1, sharex=True, figsize=(9, 2.6 * len(panels) + 0.8),
+                             squeeze=False)
+    gauge = ('bar gauge' if is_csv else
+             f'bar gauge = absolute − {amb:.0f} Pa')
+    for ax, (unit, sigs) in zip(axes[:, 0], panels):
+        scale = (1 / PA_PER_BAR) if unit == 'pressure' else LMIN_PER_M3S
+        for sig in sigs:
+            if ('sensors', sig) in data:
+                t, v = data[('sensors', sig)]
+                ax.plot(t, v * scale, color=COLOURS[sig], lw=0.6, alpha=0.45,
+                        label=f'{LABELS[sig]} sensor')
+            if ('ground_truth', sig) in data:
+                t, v = data[('ground_truth', sig)]
+                ax.plot(t, v * scale, color=COLOURS[sig], lw=1.1,
+                        label=f'{LABELS[sig]}' + ('' if is_csv else ' ground truth'))
+        ax.set_ylabel(f'{unit} [{gauge if unit == "pressure" else "l/min"}]', fontsize=8)
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc='upper right', fontsize=8, ncol=2)
+    axes[-1, 0].set_xlabel(tlabel)
+    axes[0, 0].set_title(title or f'hydro_rig_sim: {path.name}')
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return out

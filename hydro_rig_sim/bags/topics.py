@@ -1,0 +1,66 @@
+"""The rig's topics as the bag code needs them, read from the ROS helper's table.
+
+``hydro_rig_sim.ros.topics`` owns the table (name, type, QoS); this module only adapts it:
+fully qualified names for a namespace, rosbags QoS objects, and which topics the node
+*publishes* (the command topics are subscriptions of the node and are not recorded by default).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .storage import Qos, qos_as_discovered, qos_from_spec
+
+NODE_NAME = 'hydro_rig'
+CLOCK_TOPIC = '/clock'
+DIAGNOSTICS_TOPIC = '/diagnostics'
+
+
+@dataclass(frozen=True)
+class RigTopic:
+    name: str          # as in the table: relative ("sensors/p_a") or absolute ("/clock")
+    msgtype: str       # "sensor_msgs/msg/FluidPressure"
+    reliable: bool
+    depth: int
+    published: bool    # True: the node publishes it; False: the node subscribes to it
+    group: str = ''    # "sensor" | "ground_truth" | "diagnostics" | "clock" | "command"
+
+    def resolved(self, namespace: str = '/') -> str:
+        return resolve_topic(self.name, namespace)
+
+    def offered_qos(self) -> Qos:
+        """The QoS a recorder sees for this publisher (see ``qos_as_discovered``)."""
+        return qos_as_discovered(qos_from_spec(self.reliable, self.depth))
+
+
+def resolve_topic(name: str, namespace: str = '/') -> str:
+    if name.startswith('/'):
+        return name
+    ns = '/' + namespace.strip('/') if namespace.strip('/') else ''
+    return f'{ns}/{name}'
+
+
+def rig_topics() -> list[RigTopic]:
+    """All topics of the ROS helper's table (``hydro_rig_sim.ros.topics.TOPICS``), in order."""
+    from hydro_rig_sim.ros.topics import TOPICS
+
+    return [RigTopic(t.name, t.type, t.qos.reliability == 'reliable', int(t.qos.depth),
+                     t.direction == 'pub', t.group)
+            for t in TOPICS]
+
+
+def published_topics(*, ground_truth: bool = True, diagnostics: bool = True,
+                     clock: bool = True) -> list[RigTopic]:
+    """Topics the node publishes (optionally without ground truth / diagnostics / clock)."""
+    out = []
+    for t in rig_topics():
+        if not t.published:
+            continue
+        if not ground_truth and t.group == 'ground_truth':
+            continue
+        if not diagnostics and t.group == 'diagnostics':
+            continue
+        if not clock and t.group == 'clock':
+            continue
+        out.append(t)
+    return out
