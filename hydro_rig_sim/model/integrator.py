@@ -13,7 +13,7 @@ integrated explicitly (omega*dt <= 0.1 is enforced by RigParameters.validate).
 Events (eq. 7): a step that would take x out of [0, L] is located on the cubic
 Hermite interpolant of (x, v) by bisection, redone up to the impact instant,
 x is set to the cap, v+ = -beta v- is applied and the rest of the step is
-integrated. Once the rebound speed is below v_rest while the hydraulic force
+integrated. Arrivals slower than v_rest are landings and are not reported as impacts. Once the rebound speed is below v_rest while the hydraulic force
 pushes into the cap, the piston is held there (x fixed, v = 0); it is released
 at the first step end where that force no longer pushes into the cap.
 """
@@ -29,6 +29,8 @@ from hydro_rig_sim.model.chamber import physical_pressure
 
 GAMMA = 1.0 + 1.0 / math.sqrt(2.0)
 MAX_EVENTS_PER_STEP = 64
+STICTION_ZONE = 50.0       # |c6 v| below which eq. (6)'s tanh is far from saturated
+STICTION_SUBSTEPS = 8
 EVENT_COLUMNS = 4   # t [s], cap position [m], v before [m/s], v after [m/s]
 OK, DIVERGED = 0, 1
 SAMPLE_COLUMNS = 10  # t, x, v, p_a, p_b, q_a, q_b, p_prv, spool, contact
@@ -89,24 +91,34 @@ def pushes_into_cap(y, contact, c):
 def advance(y, contact, t, duration, p_set, u_cmd, c, dt_max, events, n_events):
     """Integrate y (in place) over duration with constant commands.
 
-    Returns (contact, n_events, status). Impacts are appended to events
-    (rows beyond its length are counted but not stored). On DIVERGED, y holds
-    the last finite state.
+    Steps are dt_max or shorter so that they divide duration; while the piston
+    slides through the tanh zone of eq. (6) (|c6 v| < STICTION_ZONE: break-away,
+    reversal) a step is split into STICTION_SUBSTEPS, which keeps the method's
+    second order there. Returns (contact, n_events, status); impacts are appended
+    to events (rows beyond its length are counted but not stored). On DIVERGED,
+    y holds the last finite state.
     """
     n_steps = max(1, int(math.ceil(duration / dt_max - 1e-9)))
-    h = duration / n_steps
+    h_step = duration / n_steps
     out = np.empty(N_STATES)
     f = np.empty(N_STATES)
     d = np.empty(N_STATES)
     k1 = np.empty(N_STATES)
-    for step in range(n_steps):
-        t_step = t + step * h
+    n_sub = 1
+    t_step = t
+    for step in range(n_steps * STICTION_SUBSTEPS):
+        if step % STICTION_SUBSTEPS == 0:
+            n_sub = STICTION_SUBSTEPS if (contact == 0 and abs(c.c6 * y[V]) < STICTION_ZONE) else 1
+        elif n_sub == 1:
+            continue
+        h = h_step / n_sub
         remaining = h
         for _ in range(MAX_EVENTS_PER_STEP):
             w_step(y, contact, p_set, u_cmd, c, remaining, out, f, d, k1)
             if not _finite(out):
                 return contact, n_events, DIVERGED
             if contact != 0 or (0.0 <= out[X] <= c.L):
+                y[:] = out
                 break
             cap = 0.0 if out[X] < 0.0 else c.L
             theta = locate_crossing(y[X], y[V], out[X], out[V], remaining, cap)
@@ -118,14 +130,14 @@ def advance(y, contact, t, duration, p_set, u_cmd, c, dt_max, events, n_events):
             v_after = rebound_velocity(v_before, c.beta)
             out[X] = cap
             out[V] = v_after
-            t_step += h_e
             remaining -= h_e
-            if n_events < events.shape[0]:
-                events[n_events, 0] = t_step
-                events[n_events, 1] = cap
-                events[n_events, 2] = v_before
-                events[n_events, 3] = v_after
-            n_events += 1
+            if abs(v_before) >= c.v_rest:          # slower arrivals are landings, not impacts
+                if n_events < events.shape[0]:
+                    events[n_events, 0] = t_step + h - remaining
+                    events[n_events, 1] = cap
+                    events[n_events, 2] = v_before
+                    events[n_events, 3] = v_after
+                n_events += 1
             y[:] = out
             hold = 1 if cap == 0.0 else 2
             if abs(v_after) < c.v_rest and pushes_into_cap(y, hold, c):
@@ -137,9 +149,7 @@ def advance(y, contact, t, duration, p_set, u_cmd, c, dt_max, events, n_events):
             # Zeno guard: more impacts in one step than any physical bounce makes.
             contact = 1 if y[X] < 0.5 * c.L else 2
             y[V] = 0.0
-            remaining = 0.0
-        if remaining > 0.0:
-            y[:] = out
+        t_step += h
         if contact != 0 and not pushes_into_cap(y, contact, c):
             contact = 0
         if not ports_open(y[S], c):

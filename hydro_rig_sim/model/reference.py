@@ -85,7 +85,8 @@ def _apply_event(which, y, contact, c, t, impacts):
     v_before = y[V]
     y[X] = cap
     y[V] = -c.beta * v_before
-    impacts.append(Impact(t, cap, v_before, y[V]))
+    if abs(v_before) >= c.v_rest:
+        impacts.append(Impact(t, cap, v_before, y[V]))
     hold = 1 if cap == 0.0 else 2
     if abs(y[V]) < c.v_rest and pushes_into_cap(y, hold, c):
         y[V] = 0.0
