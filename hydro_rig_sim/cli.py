@@ -50,13 +50,20 @@ def plant_section(data: dict) -> dict:
     return dotted or data
 
 
+def yaml_float(value: float) -> str:
+    """repr() that YAML 1.1 (PyYAML, ROS 2) reads back as a float: 2e-05 -> 2.0e-05."""
+    text = repr(float(value))
+    mantissa, e, exponent = text.partition("e")
+    return f"{mantissa}.0e{exponent}" if e and "." not in mantissa else text
+
+
 def cmd_params(args) -> int:
     params = load_parameters(args.params)
     units = {name: (unit, symbol) for name, unit, _, symbol, _, _ in RigParameters.describe()}
     lines = ["# hydro_rig_sim resolved parameters (SI); comment = unit, paper symbol or 'own'"]
     for name, value in params.as_dict().items():
         unit, symbol = units[name]
-        lines.append(f"{name}: {value!r}  # [{unit}] {'paper' if symbol else 'own'}")
+        lines.append(f"{name}: {yaml_float(value)}  # [{unit}] {'paper' if symbol else 'own'}")
     print("\n".join(lines))
     return 0
 
