@@ -3,7 +3,8 @@ node would publish (same topics, types, stamps, QoS metadata) into a rosbag2 v9 
 
 Messages come from ``hydro_rig_sim.ros.messages.tick_messages`` (the single TickSample -> ROS
 mapping shared with the node) and are serialized with ``rclpy.serialization.serialize_message``
-(no ``rclpy.init`` needed). Bag time of every message = the sample stamp (sim time since start,
+(no ``rclpy.init`` needed); the CDR alignment padding, which Fast CDR leaves uninitialized, is
+zeroed (``canonical_cdr``) so the same seed gives byte-identical bags. Bag time of every message = the sample stamp (sim time since start,
 ``sample.stamp_ns``); ``/clock`` carries the same time, like the node with ``publish_clock``.
 """
 
@@ -15,7 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
-from .storage import BagError, BagWriter, TopicSpec
+from .storage import BagError, BagWriter, TopicSpec, canonical_cdr
 from .topics import CLOCK_TOPIC, DIAGNOSTICS_TOPIC, published_topics
 
 DEFAULT_AMBIENT_PRESSURE = 101325.0
@@ -118,17 +119,18 @@ def write_offline_bag(out_dir: Path | str,
         meta['hydro_rig_sim.parameters'] = ','.join(f'{k}={v!r}' for k, v in parameters.items())
     meta.update({str(k): str(v) for k, v in (custom_data or {}).items()})
 
-    diag_fn = _diagnostics_builder() if diagnostics else None
+    diag_fn = _diagnostics_builder(namespace) if diagnostics else None
     t0 = time.perf_counter()
     ser = serialize_message
+    canon = canonical_cdr
     with BagWriter(out_dir, specs, custom_data=meta) as bag:
         conns = {rel: (name, bag.connection(name)) for rel, name in rel_to_abs.items()}
+        msgtypes = {t.name: t.msgtype for t in topics}
         clock_conn = conns.get(CLOCK_TOPIC)
         diag_conn = conns.get(DIAGNOSTICS_TOPIC)
         write = bag.write_conn
         step = max(1, n_ticks // 200)
-        period_ns = int(round(1e9 / rate))
-        next_diag_ns = 0
+        next_diag_ns = 1_000_000_000  # like the node: the first status after 1 s
         for k in range(1, n_ticks + 1):
             s = emu.tick()
             stamp = int(s.stamp_ns)
@@ -136,10 +138,11 @@ def write_offline_bag(out_dir: Path | str,
                 write(clock_conn[1], clock_conn[0], stamp, ser(Clock(clock=stamp_from_ns(stamp))))
             for rel, msg in tick_messages(s, stamp, ambient_pressure, ground_truth):
                 name, conn = conns[rel]
-                write(conn, name, stamp, ser(msg))
+                write(conn, name, stamp, canon(msgtypes[rel], ser(msg)))
             if diag_conn is not None and diag_fn is not None and stamp >= next_diag_ns:
-                write(diag_conn[1], diag_conn[0], stamp, ser(diag_fn(emu, s, stamp)))
-                next_diag_ns = stamp + 1_000_000_000 - period_ns // 2
+                write(diag_conn[1], diag_conn[0], stamp,
+                      canon(msgtypes[DIAGNOSTICS_TOPIC], ser(diag_fn(emu, s, stamp))))
+                next_diag_ns += 1_000_000_000
             if progress is not None and k % step == 0:
                 progress(k, n_ticks)
         counts = dict(bag.counts)
@@ -150,14 +153,42 @@ def write_offline_bag(out_dir: Path | str,
                          dict(parameters or {}))
 
 
-def _diagnostics_builder():
-    """The node helper's DiagnosticArray builder, if ``hydro_rig_sim.ros.messages`` has one."""
-    try:
-        from hydro_rig_sim.ros import messages
-    except ImportError:
-        return None
-    for name in ('diagnostics_message', 'diagnostic_array', 'make_diagnostics'):
-        fn = getattr(messages, name, None)
-        if fn is not None:
-            return lambda emu, sample, stamp: fn(emu, sample, stamp)
-    return None
+def _diagnostics_builder(namespace: str = '/'):
+    """A 1 Hz DiagnosticArray like the node's, from what an offline run knows.
+
+    The node's real-time fields (lag, missed ticks, achieved real-time factor) have no meaning
+    offline and are left out; the status says ``offline``.
+    """
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+    from hydro_rig_sim.ros.messages import stamp_from_ns
+
+    from .topics import NODE_NAME, resolve_topic
+
+    fqn = resolve_topic(NODE_NAME, namespace)
+
+    def build(emu, sample, stamp_ns):
+        truth = sample.truth
+        contact = truth.get('contact')
+        src = dict(getattr(emu, '_from_scenario', {}))
+        sc = getattr(emu, 'scenario', None)
+        values = {
+            'emulator_time_s': f'{stamp_ns * 1e-9:.6f}',
+            'ticks': str(sample.index),
+            'contact': getattr(contact, 'name', str(contact)),
+            'prv_setpoint_pa': f'{emu.prv_setpoint:.1f}',
+            'bdcv_command': f'{emu.bdcv_command:.4f}',
+            'prv_source': 'scenario' if src.get('prv') else 'topic/default',
+            'bdcv_source': 'scenario' if src.get('bdcv') else 'topic/default',
+            'scenario': getattr(sc, 'name', None) or 'none',
+            'sample_rate_hz': f'{1e9 / emu.period_ns:g}',
+            'clock': 'sim (offline bag writer)',
+        }
+        status = DiagnosticStatus(level=DiagnosticStatus.OK, name=f'{fqn}: emulator',
+                                  message='offline', hardware_id='hydro_rig_sim',
+                                  values=[KeyValue(key=k, value=v) for k, v in values.items()])
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = stamp_from_ns(stamp_ns)
+        return array
+
+    return build

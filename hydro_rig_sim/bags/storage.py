@@ -56,6 +56,7 @@ if TYPE_CHECKING:
 __all__ = [
     'BAG_VERSION',
     'BagError',
+    'canonical_cdr',
     'BagWriter',
     'TopicSpec',
     'INFINITE_NS',
@@ -102,6 +103,27 @@ def message_definition(msgtype: str) -> tuple[str, str]:
         raise BagError(f'message type {msgtype} is unknown to the ROS 2 Jazzy typestore')
     msgdef, _ = ts.generate_msgdef(msgtype, ros_version=2)
     return msgdef, ts.hash_rihs01(msgtype)
+
+
+#: CDR of these types has no alignment padding, so rclpy's serialization is already canonical.
+_NO_PADDING = {'std_msgs/msg/Float64', 'rosgraph_msgs/msg/Clock'}
+
+
+def canonical_cdr(msgtype: str, data: bytes) -> bytes:
+    """The same CDR message with its alignment padding bytes zeroed.
+
+    ``rclpy.serialization.serialize_message`` (Fast CDR) leaves padding bytes uninitialized
+    (heap garbage), so two serializations of one message may differ byte-wise. A round trip
+    through rosbags' CDR codec rewrites the identical layout with zero padding; the values
+    are copied bit for bit.
+    """
+    if msgtype in _NO_PADDING:
+        return data
+    ts = jazzy_typestore()
+    out = ts.serialize_cdr(ts.deserialize_cdr(data, msgtype), msgtype)
+    if len(out) != len(data):  # pragma: no cover - would mean a layout difference
+        raise BagError(f'{msgtype}: CDR round trip changed the size ({len(data)} -> {len(out)})')
+    return bytes(out)
 
 
 def storage_file_name(bag_dir: Path | str) -> str:

@@ -1,0 +1,27 @@
+"""``python -m hydro_rig_sim.bags record|plot ...``: the bag commands without the main CLI."""
+
+import argparse
+import sys
+
+from .cli import add_plot_parser, add_record_parser
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog='python -m hydro_rig_sim.bags')
+    sub = parser.add_subparsers(dest='command', required=True)
+    add_record_parser(sub)
+    add_plot_parser(sub)
+    args = parser.parse_args(argv)
+    try:
+        from hydro_rig_sim.errors import HydroRigError
+    except ImportError:  # pragma: no cover
+        HydroRigError = RuntimeError  # noqa: N806
+    try:
+        return args.func(args)
+    except HydroRigError as exc:
+        print(f'hydro_rig: error: {exc}', file=sys.stderr)
+        return 2
+
+
+if __name__ == '__main__':
+    sys.exit(main())
