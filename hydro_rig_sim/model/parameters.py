@@ -69,7 +69,7 @@ class RigParameters:
                           source="assumed: 60 bar adjustable range")
     tau_spool: float = _p(0.005, "s", "BDCV spool time constant (first-order lag)", None,
                           live=True, source="assumed: servo-proportional valve class")
-    spool_closed: float = _p(1.0e-3, "-", "|spool| below which both BDCV ports are shut", None,
+    spool_closed: float = _p(1.0e-3, "-", "spool opening abs(s) below which both BDCV ports are shut", None,
                              live=True, source="assumed: spool overlap, 0.1 % of stroke")
     dt: float = _p(2.0e-5, "s", "integration step (W-method, fixed)", None,
                    source="numerical: see benchmarks/bench_model.py")
