@@ -9,8 +9,9 @@
   main thread, the executor spins in its own thread.
 * Each topic's offered QoS (``get_publishers_info_by_topic``) goes into the bag (channel
   metadata and metadata.yaml), so ``ros2 bag play`` offers the same QoS again.
-* Bag time = the message's reception time (DDS ``received_timestamp``, system clock); with
-  ``use_sim_time`` the node clock at reception (sim time), after waiting for the first /clock.
+* Bag time = reception time: the node clock when the subscription callback runs (system time;
+  with ``use_sim_time`` the /clock time, after waiting for the first /clock), like
+  ``ros2 bag record``.
 * Ctrl-C / SIGTERM / ``--duration`` end the recording cleanly (summary + metadata.yaml).
   A killed process leaves ``<bag>_0.mcap`` readable up to the last closed chunk (a chunk is
   closed at least once a second) and no metadata.yaml: repair with ``hydro_rig record
@@ -269,13 +270,14 @@ class Recorder:
                     durability=DurabilityPolicy.TRANSIENT_LOCAL if transient
                     else DurabilityPolicy.VOLATILE)
                 conn = bag.connection(topic)
+                # Bag time = the node clock when the callback runs, as in ros2 bag record (DDS'
+                # received_timestamp is not monotonic per topic with Fast DDS, so not used).
                 if use_sim:
-                    def cb(data, _info, conn=conn, topic=topic):
+                    def cb(data, conn=conn, topic=topic):
                         append((conn, topic, now_ns().nanoseconds, data))
                 else:
-                    def cb(data, info, conn=conn, topic=topic):
-                        t = info.get('received_timestamp') or time.time_ns()
-                        append((conn, topic, t, data))
+                    def cb(data, conn=conn, topic=topic, wall=time.time_ns):
+                        append((conn, topic, wall(), data))
                 msg_cls = _msg_class(_msgtype)
                 subs.append(node.create_subscription(msg_cls, topic, cb, qos, raw=True))
             executor = SingleThreadedExecutor(context=context)

@@ -447,7 +447,7 @@ def read_mcap_messages(mcap_path: Path | str) -> Iterator[tuple]:
 
     with open(mcap_path, 'rb') as f:
         reader = NonSeekingReader(f, validate_crcs=False)
-        it = reader.iter_messages()
+        it = reader.iter_messages(log_time_order=False)   # streaming: survives a torn tail
         while True:
             try:
                 item = next(it)

@@ -1,0 +1,71 @@
+"""``hydro_rig plot``: bag or simulate CSV -> PNG with pressures [bar gauge] and flows [l/min]."""
+
+import argparse
+
+import numpy as np
+import pytest
+
+from hydro_rig_sim.bags.cli import add_plot_parser
+from hydro_rig_sim.bags.offline import make_emulator, write_offline_bag
+from hydro_rig_sim.bags.plot import load_bag, load_csv, plot_file
+from hydro_rig_sim.bags.storage import BagError
+
+PNG_MAGIC = b'\x89PNG\r\n\x1a\n'
+
+
+@pytest.fixture(scope='module')
+def bag(tmp_path_factory):
+    out = tmp_path_factory.mktemp('plot') / 'b'
+    write_offline_bag(out, 'paper', duration=0.2, seed=2)
+    return out
+
+
+def test_bag_series_are_gauge_si_against_bag_time(bag):
+    data, ambient, label = load_bag(bag)
+    assert ambient == 101325.0 and 'bag start' in label
+    assert set(data) == {(k, s) for k in ('sensors', 'ground_truth')
+                         for s in ('p_a', 'p_b', 'p_prv', 'q_a', 'q_b')}
+    emu = make_emulator('paper', 2)
+    truth = [emu.tick().truth for _ in range(200)]
+    t, p_a = data[('ground_truth', 'p_a')]
+    assert np.allclose(t, np.arange(200) * 1e-3)
+    assert np.allclose(p_a, [tr['p_a'] for tr in truth], rtol=0, atol=1e-6)   # gauge Pa
+    _, q_a = data[('ground_truth', 'q_a')]
+    assert np.array_equal(q_a, [tr['q_a'] for tr in truth])
+
+
+def test_plot_bag_and_csv(bag, tmp_path):
+    from hydro_rig_sim.scenarios import load_scenario
+    from hydro_rig_sim.simulation import simulate, write_csv
+
+    out = plot_file(bag, tmp_path / 'bag.png')
+    assert out.read_bytes()[:8] == PNG_MAGIC and out.stat().st_size > 20_000
+    only = plot_file(bag, tmp_path / 'only.png', topics=['ground_truth/p_a', 'sensors/p_a'])
+    assert only.stat().st_size > 10_000
+    csv_path = tmp_path / 'sim.csv'
+    write_csv(simulate(load_scenario('paper'), duration=0.2), str(csv_path))
+    data = load_csv(csv_path)
+    assert set(data) == {('ground_truth', s) for s in ('p_a', 'p_b', 'p_prv', 'q_a', 'q_b')}
+    png = plot_file(csv_path)                          # default: next to the CSV
+    assert png == tmp_path / 'sim.png' and png.read_bytes()[:8] == PNG_MAGIC
+
+
+def test_plot_cli_and_bad_input(bag, tmp_path, capsys):
+    parser = argparse.ArgumentParser()
+    add_plot_parser(parser.add_subparsers(dest='command'))
+    args = parser.parse_args(['plot', str(bag), '--out', str(tmp_path / 'c.png'),
+                              '--topics', 'p_a', 'p_b'])
+    assert args.func(args) == 0 and (tmp_path / 'c.png').exists()
+    assert 'wrote' in capsys.readouterr().out
+    with pytest.raises(BagError, match='no such file'):
+        plot_file(tmp_path / 'missing')
+    (tmp_path / 'empty').mkdir()
+    with pytest.raises(BagError, match='metadata.yaml'):
+        plot_file(tmp_path / 'empty')
+    with pytest.raises(BagError, match='no pressure/flow topic'):
+        plot_file(bag, topics=['/clock'])
+    (tmp_path / 'bad.csv').write_text('a,b\n1,2\n')
+    with pytest.raises(BagError, match='not a simulate CSV'):
+        plot_file(tmp_path / 'bad.csv')
+    with pytest.raises(BagError, match='folder does not exist'):
+        plot_file(bag, tmp_path / 'nodir' / 'x.png')

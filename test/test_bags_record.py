@@ -1,0 +1,284 @@
+"""Live recording from the rig node running as a separate process.
+
+The node (``python -m hydro_rig_sim.ros.node``) runs the paper scenario with publish_clock and
+real_time_factor 1; conftest gives this session its own ROS_DOMAIN_ID on loopback. Waiting is
+always "until a condition holds, with a timeout", never a fixed sleep.
+"""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+from mcap.reader import make_reader
+from rosbags.rosbag2 import Reader
+from rosbags.typesys import Stores, get_typestore
+
+from hydro_rig_sim.bags.offline import write_offline_bag
+from hydro_rig_sim.bags.recorder import Recorder
+from hydro_rig_sim.bags.storage import canonical_cdr, read_mcap_messages, recover_bag
+from hydro_rig_sim.ros.topics import TOPICS
+
+TS = get_typestore(Stores.ROS2_JAZZY)
+SEED = 5
+PERIOD_NS = 1_000_000
+STAMPED = ('sensor_msgs/msg/FluidPressure', 'sensor_msgs/msg/JointState')
+ALL_PUBLISHED = {'/' + t.name.lstrip('/'): t.type for t in TOPICS if t.direction == 'pub'}
+
+
+def wait_for(cond, timeout, what):
+    deadline = time.monotonic() + timeout
+    while not cond():
+        if time.monotonic() > deadline:
+            raise AssertionError(f'timed out after {timeout} s waiting for {what}')
+        time.sleep(0.02)
+
+
+@pytest.fixture(scope='module')
+def node(tmp_path_factory):
+    log = tmp_path_factory.mktemp('node') / 'node.log'
+    with open(log, 'wb') as out:
+        proc = subprocess.Popen(
+            [sys.executable, '-m', 'hydro_rig_sim.ros.node', '--ros-args',
+             '-p', 'publish_clock:=true', '-p', 'real_time_factor:=1.0',
+             '-p', 'scenario:=paper', '-p', f'seed:={SEED}'],
+            stdout=out, stderr=subprocess.STDOUT)
+    try:
+        wait_for(lambda: b'ready' in log.read_bytes() or proc.poll() is not None, 60,
+                 'the rig node to start')
+        assert proc.poll() is None, log.read_text()
+        yield proc
+    finally:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def _read(path):
+    """{topic: [(bag_time, raw)]} and connections, via rosbags."""
+    out = {}
+    with Reader(path) as reader:
+        conns = {c.topic: c for c in reader.connections}
+        for conn, t, raw in reader.messages():
+            out.setdefault(conn.topic, []).append((t, bytes(raw)))
+    return out, conns
+
+
+def _stamp(msgtype, raw):
+    msg = TS.deserialize_cdr(raw, msgtype)
+    if msgtype == 'rosgraph_msgs/msg/Clock':
+        return msg.clock.sec * 10**9 + msg.clock.nanosec
+    return msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+
+
+@pytest.fixture(scope='module')
+def live_bag(node, tmp_path_factory):
+    out = tmp_path_factory.mktemp('live') / 'live_sim'
+    rec = Recorder(out, duration=2.0, wait=30.0, use_sim_time=True, progress=None)
+    result = rec.run()
+    return out, result
+
+
+def test_records_every_topic_of_the_node(live_bag):
+    path, result = live_bag
+    assert result.stopped_by == 'duration'
+    msgs, conns = _read(path)
+    assert {t: c.msgtype for t, c in conns.items()} == ALL_PUBLISHED
+    for topic in ALL_PUBLISHED:
+        if topic != '/diagnostics':
+            assert len(msgs[topic]) > 1500, topic      # 2 s at 1 kHz, minus discovery skew
+    assert 1 <= len(msgs['/diagnostics']) <= 3
+
+
+def test_nothing_lost_and_bag_time_is_sim_time(live_bag):
+    path, _ = live_bag
+    msgs, conns = _read(path)
+    for topic, items in msgs.items():
+        msgtype = conns[topic].msgtype
+        if msgtype not in STAMPED and msgtype != 'rosgraph_msgs/msg/Clock':
+            continue
+        stamps = [_stamp(msgtype, raw) for _, raw in items]
+        # every published sample between the first and the last one is there, in order
+        assert stamps == list(range(stamps[0], stamps[-1] + 1, PERIOD_NS)), topic
+        # bag time = the recorder's /clock time at reception: within a few ticks of the stamp
+        assert max(abs(t - s) for (t, _), s in zip(items, stamps)) < 200 * PERIOD_NS, topic
+    # Float64 topics have no stamp: their counts match the stamped ones of the same group
+    n = len(msgs['/ground_truth/p_a'])
+    assert abs(len(msgs['/ground_truth/q_a']) - n) < 50
+
+
+def test_metadata_qos_hashes_and_mcap_schemas(live_bag):
+    path, _ = live_bag
+    info = yaml.safe_load((path / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert info['version'] == 9 and info['storage_identifier'] == 'mcap'
+    assert info['relative_file_paths'] == [f'{path.name}_0.mcap']
+    assert info['custom_data']['hydro_rig_sim.clock'] == 'sim'
+    for entry in info['topics_with_message_count']:
+        meta = entry['topic_metadata']
+        assert meta['type_description_hash'] == TS.hash_rihs01(meta['type'])
+        (qos,) = meta['offered_qos_profiles']          # one publisher: the node
+        assert qos['reliability'] == 'reliable' and qos['durability'] == 'volatile'
+        assert qos['liveliness'] == 'automatic'
+    with open(path / f'{path.name}_0.mcap', 'rb') as f:
+        summary = make_reader(f).get_summary()
+    assert {s.name for s in summary.schemas.values()} == set(ALL_PUBLISHED.values())
+    assert all(s.encoding == 'ros2msg' and s.data for s in summary.schemas.values())
+    assert sum(summary.statistics.channel_message_counts.values()) == info['message_count']
+    for ch in summary.channels.values():
+        assert 'offered_qos_profiles' in ch.metadata and ch.metadata['topic_type_hash']
+
+
+def test_live_ground_truth_equals_offline_sample_for_sample(live_bag, tmp_path):
+    """Same scenario, seed and parameters: the offline writer reproduces every recorded
+    ground-truth message (stamped ones by stamp, Float64 ones as the same run of values)."""
+    path, _ = live_bag
+    msgs, conns = _read(path)
+    gt = {t: v for t, v in msgs.items() if t.startswith('/ground_truth/')}
+    last = max(_stamp(conns[t].msgtype, raw) for t, v in gt.items()
+               if conns[t].msgtype in STAMPED for _, raw in v)
+    off = write_offline_bag(tmp_path / 'offline', 'paper', duration=last / 1e9, seed=SEED,
+                            clock=False)
+    omsgs, oconns = _read(off.path)
+    compared = 0
+    for topic, items in gt.items():
+        msgtype = conns[topic].msgtype
+        if msgtype in STAMPED:
+            offline = {_stamp(msgtype, raw): raw for _, raw in omsgs[topic]}
+            for _, raw in items:
+                assert canonical_cdr(msgtype, raw) == offline[_stamp(msgtype, raw)], topic
+                compared += 1
+        else:
+            live = [raw for _, raw in items]
+            offline = [raw for _, raw in omsgs[topic]]
+            starts = [i for i, raw in enumerate(offline) if raw == live[0]]
+            assert any(offline[i:i + len(live)] == live for i in starts), topic
+            compared += len(live)
+    assert compared > 6 * 1500
+
+
+def test_selected_topics_receive_time(node, tmp_path):
+    before = time.time_ns()
+    res = Recorder(tmp_path / 'sel', ['sensors/p_a', '/clock'], duration=1.0, wait=30.0,
+                   progress=None).run()
+    after = time.time_ns()
+    assert set(res.counts) == {'/sensors/p_a', '/clock'}
+    msgs, _ = _read(tmp_path / 'sel')
+    times = [t for t, _ in msgs['/sensors/p_a']]
+    assert before <= times[0] <= times[-1] <= after        # receive time, system clock
+    stamps = [_stamp('sensor_msgs/msg/FluidPressure', raw) for _, raw in msgs['/sensors/p_a']]
+    assert stamps == list(range(stamps[0], stamps[-1] + 1, PERIOD_NS))
+
+
+def _record_cmd(out, *extra):
+    return [sys.executable, '-m', 'hydro_rig_sim.bags', 'record', '--out', str(out),
+            '--wait', '30', *extra]
+
+
+def _storage(out: Path) -> Path:
+    return out / f'{out.name}_0.mcap'
+
+
+def _size(path: Path) -> int:
+    return path.stat().st_size if path.exists() else 0
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
+def test_signal_finishes_the_bag(node, tmp_path, sig):
+    out = tmp_path / 'sig'
+    proc = subprocess.Popen(_record_cmd(out), stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        # the first chunk reaches the file after about one second of recording
+        wait_for(lambda: _size(_storage(out)) > 50_000 or proc.poll() is not None, 60,
+                 'the recorder to write its first chunk')
+        assert proc.poll() is None, proc.communicate()
+        proc.send_signal(sig)
+        stdout, stderr = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, stderr.decode()
+    assert b'stopped by signal' in stdout
+    assert b'recorded' in stderr                      # final progress line
+    info = yaml.safe_load((out / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    msgs, _ = _read(out)
+    assert sum(len(v) for v in msgs.values()) == info['message_count'] > 1000
+    with open(_storage(out), 'rb') as f:
+        assert make_reader(f).get_summary().statistics.message_count == info['message_count']
+
+
+def test_sigkill_leaves_readable_mcap_and_recover(node, tmp_path):
+    out = tmp_path / 'killed'
+    proc = subprocess.Popen(_record_cmd(out, '--quiet'), stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE)
+    try:
+        sizes = []
+
+        def two_chunks():                      # two closed chunks on disk
+            size = _size(_storage(out))
+            if size and (not sizes or size != sizes[-1]):
+                sizes.append(size)
+            return len(sizes) >= 2 or proc.poll() is not None
+
+        wait_for(two_chunks, 60, 'two chunks in the file')
+        assert proc.poll() is None, proc.communicate()
+        proc.kill()                                          # SIGKILL: no cleanup at all
+        proc.wait(10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == -signal.SIGKILL
+    assert not (out / 'metadata.yaml').exists()              # never passed off as complete
+    items = list(read_mcap_messages(_storage(out)))          # mcap's reader, no summary needed
+    assert len(items) > 1000
+    by_topic = {}
+    for schema, channel, message in items:
+        assert schema is not None and schema.data            # definitions are in the file
+        assert channel.metadata['offered_qos_profiles']
+        by_topic.setdefault(channel.topic, []).append(message)
+    for topic in ('/sensors/p_a', '/ground_truth/piston'):
+        msgtype = ALL_PUBLISHED[topic]
+        stamps = [_stamp(msgtype, m.data) for m in by_topic[topic]]
+        assert stamps == list(range(stamps[0], stamps[-1] + 1, PERIOD_NS))
+    counts = recover_bag(out)
+    assert sum(counts.values()) == len(items)
+    msgs, _ = _read(out)
+    assert {t: len(v) for t, v in msgs.items()} == counts
+    assert (out / f'{out.name}_0.mcap.crashed').exists()
+
+
+def test_bad_input_one_line_and_nonzero(tmp_path):
+    env = dict(os.environ)
+    # a topic that never appears: nothing is created
+    out = tmp_path / 'never'
+    cmd = [sys.executable, '-m', 'hydro_rig_sim.bags', 'record', '--out', str(out),
+           '--wait', '1', '/no_such_topic']
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=60, env=env)
+    assert r.returncode != 0
+    assert r.stderr.strip().count('\n') == 0 and '/no_such_topic' in r.stderr
+    assert not out.exists()
+    # an existing output directory
+    (tmp_path / 'exists').mkdir()
+    r = subprocess.run(_record_cmd(tmp_path / 'exists'), capture_output=True, text=True,
+                       timeout=60)
+    assert r.returncode != 0 and 'exists already' in r.stderr
+    assert r.stderr.strip().count('\n') == 0
+    assert list((tmp_path / 'exists').iterdir()) == []
+    # an unwritable place
+    (tmp_path / 'file').write_text('x')
+    r = subprocess.run(_record_cmd(tmp_path / 'file' / 'bag'), capture_output=True, text=True,
+                       timeout=60)
+    assert r.returncode != 0 and 'not a directory' in r.stderr
+    # recover on a finished bag refuses
+    write_offline_bag(tmp_path / 'done', 'paper', duration=0.01)
+    r = subprocess.run([sys.executable, '-m', 'hydro_rig_sim.bags', 'record', '--recover',
+                        str(tmp_path / 'done')], capture_output=True, text=True, timeout=60)
+    assert r.returncode != 0 and 'nothing to recover' in r.stderr
