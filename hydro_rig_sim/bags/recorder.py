@@ -280,7 +280,7 @@ class Recorder:
                         append((conn, topic, wall(), data))
                 msg_cls = _msg_class(_msgtype)
                 subs.append(node.create_subscription(msg_cls, topic, cb, qos, raw=True))
-            executor = SingleThreadedExecutor(context=context)
+            executor = _record_executor(context)
             executor.add_node(node)
             spin_error: list = []
 
@@ -371,6 +371,21 @@ class Recorder:
             per = ', '.join(f'{_short(t, ns_prefix)} {c}' for t, c in bag.counts.items())
             stream.write(f'{head} ({per})\n')
         stream.flush()
+
+
+def _record_executor(context):
+    """rclpy's C++ EventsExecutor when available (about 3x less CPU per message than the
+    Python SingleThreadedExecutor), else SingleThreadedExecutor. ``HYDRO_RIG_RECORD_EXECUTOR=
+    single`` forces the latter."""
+    from rclpy.executors import SingleThreadedExecutor
+
+    if os.environ.get('HYDRO_RIG_RECORD_EXECUTOR', 'events') != 'single':
+        try:
+            from rclpy.experimental import EventsExecutor
+            return EventsExecutor(context=context)
+        except (ImportError, AttributeError, RuntimeError):
+            pass
+    return SingleThreadedExecutor(context=context)
 
 
 def _msg_class(msgtype: str):
