@@ -162,6 +162,16 @@ def test_live_ground_truth_equals_offline_sample_for_sample(live_bag, tmp_path):
             compared += len(live)
     assert compared > 6 * 1500
 
+    def topic_meta(bag):
+        info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+        return {t['topic_metadata']['name']: t['topic_metadata']
+                for t in info['topics_with_message_count']}
+
+    live_meta, off_meta = topic_meta(path), topic_meta(off.path)
+    for topic in off_meta:      # same types, hashes and offered QoS as the live recording
+        for key in ('type', 'type_description_hash', 'offered_qos_profiles'):
+            assert off_meta[topic][key] == live_meta[topic][key], (topic, key)
+
 
 def test_selected_topics_receive_time(node, tmp_path):
     before = time.time_ns()

@@ -35,7 +35,6 @@ from .topics import CLOCK_TOPIC, NODE_NAME, resolve_topic, rig_topics
 
 DEFAULT_QUEUE_DEPTH = 10000
 FLUSH_PERIOD_S = 1.0
-_IGNORED = {'/rosout', '/parameter_events'}
 
 
 @dataclass
@@ -206,12 +205,9 @@ class Recorder:
         return out
 
     def _run(self, context) -> RecordResult:
-        import rclpy
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.node import Node
         from rclpy.parameter import Parameter
-        from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile,
-                               ReliabilityPolicy)
 
         node = Node(f'hydro_rig_recorder_{os.getpid()}', context=context,
                     start_parameter_services=False,
@@ -244,7 +240,6 @@ class Recorder:
             node.destroy_node()
 
     def _record(self, context, node, clock, found, specs) -> RecordResult:
-        from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
         meta = {

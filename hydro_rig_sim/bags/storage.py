@@ -23,7 +23,7 @@ import os
 import shutil
 import tempfile
 from collections import defaultdict
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from io import BytesIO
 from pathlib import Path
 from typing import TYPE_CHECKING, Iterable, Iterator, Mapping, Sequence
@@ -38,16 +38,7 @@ from rosbags.interfaces import (
 )
 from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
 from rosbags.rosbag2 import storage_mcap as _mcap_storage
-from rosbags.rosbag2.storage_mcap import (
-    McapWriter,
-    PendingChunk,
-    write_channel,
-    write_record,
-    write_string,
-    write_uint16,
-    write_uint32,
-    write_uint64,
-)
+from rosbags.rosbag2.storage_mcap import McapWriter, write_channel, write_string
 from rosbags.typesys import Stores, get_typestore
 
 if TYPE_CHECKING:
@@ -293,14 +284,6 @@ class TopicSpec:
     type_hash: str | None = None  # checked against the typestore's hash when given
 
 
-@dataclass
-class BagStats:
-    counts: dict[str, int] = field(default_factory=dict)
-    bytes_written: int = 0
-    first_ns: int | None = None
-    last_ns: int | None = None
-
-
 class BagWriter:
     """Write a rosbag2 v9 MCAP bag from already serialized CDR messages.
 
@@ -511,6 +494,3 @@ def qos_yaml_list(qos: Sequence[Qos]):
 
     return dump_qos_v9(list(qos))
 
-
-# re-exported for typing only
-_ = (PendingChunk, write_record, write_uint16, write_uint32, write_uint64)
