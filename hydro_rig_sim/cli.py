@@ -1,5 +1,7 @@
 """`hydro_rig`: offline simulator and tools (simulate, params, record, plot).
 
+simulate/params live here; record, plot and the bag/dataset options of simulate in bags/cli.py.
+
 User errors (bad parameter, scenario or file) print one line `hydro_rig: error: ...`
 and exit with status 2; never a traceback.
 """
@@ -11,6 +13,8 @@ from pathlib import Path
 
 import yaml
 
+from hydro_rig_sim.bags.cli import (add_dataset_arguments, add_plot_parser, add_record_parser,
+                                    simulate_to_bags)
 from hydro_rig_sim.errors import HydroRigError, ParameterError
 from hydro_rig_sim.model import RigParameters
 from hydro_rig_sim.scenarios import BUILT_IN, load_scenario
@@ -73,8 +77,12 @@ def cmd_simulate(args) -> int:
     from hydro_rig_sim.simulation import simulate, write_csv
 
     params = load_parameters(args.params)
-    if len(args.scenario) > 1:
-        raise ParameterError("several scenarios need a dataset output (--bag)")
+    if args.bag:
+        if args.csv or args.plot:
+            raise ParameterError("--bag writes bags only: use --csv/--plot in a separate run")
+        return simulate_to_bags(args, params)
+    if len(args.scenario) > 1 or args.sweep or args.seeds:
+        raise ParameterError("several scenarios, --sweep and --seeds make a dataset: add --bag DIR")
     scenario = load_scenario(args.scenario[0])
     if args.rate <= 0 or (args.duration is not None and args.duration <= 0):
         raise ParameterError("--rate and --duration must be > 0")
@@ -122,11 +130,14 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--csv", metavar="FILE", help="write t,x,v,p_a,p_b,q_a,q_b,p_prv,u_bdcv (SI, gauge)")
     sim.add_argument("--plot", metavar="FILE.png", help="pressures [bar] and flows [l/min] vs time")
     sim.set_defaults(func=cmd_simulate)
+    add_dataset_arguments(sim)
 
     par = sub.add_parser("params", help="print the resolved parameters as YAML")
     par.add_argument("--params", metavar="FILE")
     par.set_defaults(func=cmd_params)
 
+    add_record_parser(sub)
+    add_plot_parser(sub)
     return parser
 
 
