@@ -11,13 +11,12 @@ import argparse
 import sys
 from pathlib import Path
 
-import yaml
-
 from hydro_rig_sim.bags.cli import (add_dataset_arguments, add_plot_parser, add_record_parser,
                                     simulate_to_bags)
 from hydro_rig_sim.errors import HydroRigError, ParameterError
 from hydro_rig_sim.model import RigParameters
 from hydro_rig_sim.scenarios import BUILT_IN, load_scenario
+from hydro_rig_sim.yaml_files import read_yaml
 
 
 def load_parameters(path: str | None) -> RigParameters:
@@ -25,16 +24,7 @@ def load_parameters(path: str | None) -> RigParameters:
     (``<node>: ros__parameters: plant: {...}``, or flat ``plant.<symbol>`` keys)."""
     if path is None:
         return RigParameters.defaults()
-    try:
-        text = Path(path).read_text()
-    except OSError as exc:
-        raise ParameterError(f"--params {path}: cannot read ({exc.strerror})") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}" if mark else ""
-        raise ParameterError(f"--params {path}: malformed YAML{where}") from None
+    data = read_yaml(path, f"--params {path}", ParameterError)
     if data is None:
         data = {}
     if not isinstance(data, dict):

@@ -13,10 +13,10 @@ from importlib import resources
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from hydro_rig_sim.errors import ScenarioError
 from hydro_rig_sim.model.rig import RigState
+from hydro_rig_sim.yaml_files import parse_yaml, read_yaml
 
 BUILT_IN = ("paper", "reversal")
 
@@ -61,24 +61,12 @@ def load_scenario(name_or_path: str) -> Scenario:
     """A built-in scenario by name, or a YAML file."""
     if name_or_path in BUILT_IN:
         text = resources.files("hydro_rig_sim.scenarios").joinpath(f"{name_or_path}.yaml").read_text()
-        source = name_or_path
-    else:
-        path = Path(name_or_path)
-        if not path.is_file():
-            raise ScenarioError(f"scenario {name_or_path!r}: no such built-in scenario "
-                                f"({', '.join(BUILT_IN)}) or file")
-        try:
-            text = path.read_text()
-        except OSError as exc:
-            raise ScenarioError(f"scenario {name_or_path}: cannot read ({exc.strerror})") from None
-        source = str(path)
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}" if mark else ""
-        raise ScenarioError(f"scenario {source}: malformed YAML{where}") from None
-    return scenario_from_mapping(data, source)
+        return scenario_from_mapping(parse_yaml(text, name_or_path, ScenarioError), name_or_path)
+    if not Path(name_or_path).is_file():
+        raise ScenarioError(f"scenario {name_or_path!r}: no such built-in scenario "
+                            f"({', '.join(BUILT_IN)}) or file")
+    data = read_yaml(name_or_path, f"scenario {name_or_path}", ScenarioError)
+    return scenario_from_mapping(data, name_or_path)
 
 
 def scenario_from_mapping(data, source: str = "scenario") -> Scenario:
