@@ -12,10 +12,19 @@ Conventions (see topics.py / api_spec.md):
 * ground_truth/piston: JointState name ["piston"], position x (m),
   velocity v (m/s), effort = net hydraulic force (N).
 * sensors whose value is None in the sample (decimation) are not emitted.
+
+Two encodings of the same mapping (``_tick_fields`` is the mapping itself):
+``tick_messages`` returns message objects; ``tick_messages_serialized``
+returns the CDR bytes (little-endian XCDR1, what rmw_fastrtps puts on the
+wire, with zeroed padding) built with ``struct``, which the node publishes
+with ``Publisher.publish(bytes)`` -- about 15 us less per message than
+converting message objects.  test/test_node_messages.py checks that both
+deserialize to equal messages.
 """
 from __future__ import annotations
 
-from typing import Any, List, Tuple
+import struct
+from typing import Any, Iterator, List, Tuple
 
 from builtin_interfaces.msg import Time
 from sensor_msgs.msg import FluidPressure, JointState
@@ -28,6 +37,9 @@ _NS = 1_000_000_000
 
 DEFAULT_AMBIENT_PRESSURE = 101325.0  # Pa
 
+# Field kinds produced by the mapping.
+PRESSURE, FLOW, PISTON = "pressure", "flow", "piston"
+
 
 def stamp_from_ns(stamp_ns: int) -> Time:
     """Integer nanoseconds -> builtin_interfaces/Time (exact, no float rounding)."""
@@ -39,11 +51,40 @@ def ns_from_stamp(stamp: Time) -> int:
     return stamp.sec * _NS + stamp.nanosec
 
 
-def fluid_pressure(stamp: Time, frame_id: str, gauge_pa: float, variance: float,
-                   ambient_pressure: float) -> FluidPressure:
+def _tick_fields(sample: Any, ambient_pressure: float,
+                 ground_truth: bool) -> Iterator[Tuple[str, str, str, tuple]]:
+    """THE mapping: ``(topic, kind, frame_id, values)`` per message of one tick.
+
+    pressure: values = (absolute Pa, variance Pa^2); flow: (m^3/s,);
+    piston: (x m, v m/s, force N).
+    """
+    ambient = float(ambient_pressure)
+    sensors = sample.sensors
+    variances = sample.variances
+    for name in PRESSURE_NAMES:
+        value = sensors.get(name)
+        if value is not None:
+            yield (SENSOR_TOPICS[name], PRESSURE, name,
+                   (float(value) + ambient, float(variances.get(name, 0.0))))
+    for name in FLOW_NAMES:
+        value = sensors.get(name)
+        if value is not None:
+            yield SENSOR_TOPICS[name], FLOW, "", (float(value),)
+    if ground_truth:
+        truth = sample.truth
+        for name in PRESSURE_NAMES:
+            yield GROUND_TRUTH_TOPICS[name], PRESSURE, name, (float(truth[name]) + ambient, 0.0)
+        for name in FLOW_NAMES:
+            yield GROUND_TRUTH_TOPICS[name], FLOW, "", (float(truth[name]),)
+        yield (PISTON_TOPIC, PISTON, "",
+               (float(truth["x"]), float(truth["v"]), float(truth["force"])))
+
+
+# ------------------------------------------------------------ message objects
+def fluid_pressure(stamp: Time, frame_id: str, absolute_pa: float,
+                   variance: float) -> FluidPressure:
     return FluidPressure(header=Header(stamp=stamp, frame_id=frame_id),
-                         fluid_pressure=float(gauge_pa) + ambient_pressure,
-                         variance=float(variance))
+                         fluid_pressure=float(absolute_pa), variance=float(variance))
 
 
 def piston_state(stamp: Time, x: float, v: float, force: float) -> JointState:
@@ -58,31 +99,67 @@ def tick_messages(sample: Any, stamp_ns: int, ambient_pressure: float = DEFAULT_
     ``sample`` is a hydro_rig_sim.emulator.TickSample (``.sensors``, ``.variances``,
     ``.truth``); ``stamp_ns`` the header stamp in integer nanoseconds (the
     sample's instant on whatever clock the caller publishes on; the node uses
-    start + index * period, the bag writer sample.stamp_ns).  Order: sensors
+    start + k * period, the bag writer sample.stamp_ns).  Order: sensors
     (p_a, p_b, p_prv, q_a, q_b; absent when None), then ground truth (same order,
     then piston) if ``ground_truth``.  Every message gets its own stamp object,
     so callers may mutate messages independently.
     """
     sec, nanosec = divmod(int(stamp_ns), _NS)
-    ambient = float(ambient_pressure)
     out: List[Tuple[str, Any]] = []
-    sensors = sample.sensors
-    variances = sample.variances
-    for name in PRESSURE_NAMES:
-        value = sensors.get(name)
-        if value is not None:
-            out.append((SENSOR_TOPICS[name],
-                        fluid_pressure(Time(sec=sec, nanosec=nanosec), name, value, variances.get(name, 0.0), ambient)))
-    for name in FLOW_NAMES:
-        value = sensors.get(name)
-        if value is not None:
-            out.append((SENSOR_TOPICS[name], Float64(data=float(value))))
-    if ground_truth:
-        truth = sample.truth
-        for name in PRESSURE_NAMES:
-            out.append((GROUND_TRUTH_TOPICS[name],
-                        fluid_pressure(Time(sec=sec, nanosec=nanosec), name, truth[name], 0.0, ambient)))
-        for name in FLOW_NAMES:
-            out.append((GROUND_TRUTH_TOPICS[name], Float64(data=float(truth[name]))))
-        out.append((PISTON_TOPIC, piston_state(Time(sec=sec, nanosec=nanosec), truth["x"], truth["v"], truth["force"])))
+    for topic, kind, frame_id, values in _tick_fields(sample, ambient_pressure, ground_truth):
+        if kind == PRESSURE:
+            msg = fluid_pressure(Time(sec=sec, nanosec=nanosec), frame_id, *values)
+        elif kind == FLOW:
+            msg = Float64(data=values[0])
+        else:
+            msg = piston_state(Time(sec=sec, nanosec=nanosec), *values)
+        out.append((topic, msg))
     return out
+
+
+# --------------------------------------------------------------- CDR bytes
+_ENCAPSULATION = b"\x00\x01\x00\x00"   # CDR little endian, options 0
+
+
+def _pressure_struct(frame_id: str) -> struct.Struct:
+    # payload: int32 sec, uint32 nanosec, uint32 len, chars+NUL, pad to 8, float64 x2
+    n = len(frame_id.encode()) + 1
+    pad = -(12 + n) % 8
+    return struct.Struct(f"<4siII{n}s{pad}xdd")
+
+
+_PRESSURE_STRUCTS = {name: (_pressure_struct(name), name.encode(),
+                            len(name.encode()) + 1) for name in PRESSURE_NAMES}
+_FLOAT64 = struct.Struct("<4sd")
+# JointState: header (frame_id ''), name [piston], position/velocity/effort of length 1.
+_JOINT_NAME = PISTON_JOINT_NAME.encode()
+_JN = len(_JOINT_NAME) + 1
+_JOINT_STATE = struct.Struct(
+    f"<4siII1s3xII{_JN}s{-(24 + _JN) % 4}x"  # header, name count, string
+    + "I4xd" + "I4xd" + "I4xd")             # three float64[1] (count, pad to 8, value)
+_CLOCK = struct.Struct("<4siI")
+
+
+def tick_messages_serialized(sample: Any, stamp_ns: int,
+                             ambient_pressure: float = DEFAULT_AMBIENT_PRESSURE,
+                             ground_truth: bool = True) -> List[Tuple[str, bytes]]:
+    """Same as tick_messages, but each message as its CDR bytes (see module doc)."""
+    sec, nanosec = divmod(int(stamp_ns), _NS)
+    out: List[Tuple[str, bytes]] = []
+    for topic, kind, frame_id, values in _tick_fields(sample, ambient_pressure, ground_truth):
+        if kind == PRESSURE:
+            st, name, n = _PRESSURE_STRUCTS[frame_id]
+            data = st.pack(_ENCAPSULATION, sec, nanosec, n, name, values[0], values[1])
+        elif kind == FLOW:
+            data = _FLOAT64.pack(_ENCAPSULATION, values[0])
+        else:
+            data = _JOINT_STATE.pack(_ENCAPSULATION, sec, nanosec, 1, b"", 1, _JN, _JOINT_NAME,
+                                     1, values[0], 1, values[1], 1, values[2])
+        out.append((topic, data))
+    return out
+
+
+def clock_serialized(stamp_ns: int) -> bytes:
+    """rosgraph_msgs/Clock CDR bytes for a stamp in ns."""
+    sec, nanosec = divmod(int(stamp_ns), _NS)
+    return _CLOCK.pack(_ENCAPSULATION, sec, nanosec)

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import ctypes
 import math
+import os
 import sys
 import threading
 import time
@@ -59,7 +60,7 @@ from hydro_rig_sim.scenarios import load_scenario
 from hydro_rig_sim.sensors import SensorParameters
 
 from . import params as P
-from .messages import tick_messages
+from .messages import clock_serialized, tick_messages, tick_messages_serialized
 from .topics import (CLOCK_TOPIC, COMMAND_TOPICS, DIAGNOSTICS_TOPIC, SENSOR_NAMES, TOPICS,
                      TOPICS_BY_NAME, msg_class, qos_profile)
 
@@ -183,6 +184,8 @@ class HydroRigNode(Node):
         self._status_period_ns = int(cfg["status_period"] * _NS)
         self._publish_clock = cfg["publish_clock"]
         self._rtf = cfg["real_time_factor"]
+        self._rt_priority = cfg["realtime_priority"]
+        self._scheduling = "normal"
         self._rmw = rclpy.get_rmw_implementation_identifier()
 
         # Time: tick counter k (never reset), stamps = base + k*T.
@@ -206,6 +209,7 @@ class HydroRigNode(Node):
             self._make_ground_truth_publishers()
         self._clock_pub = self._make_publisher(CLOCK_TOPIC) if self._publish_clock else None
         self._diag_pub = self._pubs[DIAGNOSTICS_TOPIC]
+        self._fast_cdr = _cdr_matches_rmw()
 
         # Commands (best effort: matches reliable and best-effort publishers).
         self._subs = [
@@ -416,16 +420,27 @@ class HydroRigNode(Node):
                     self._diverged = _one_line(exc)
                     self.get_logger().error(
                         f"{self._diverged}; no samples until the reset service is called")
-            ambient, ground_truth = self._ambient, self._ground_truth
+        return self._encode(k, sample)
+
+    def _encode(self, k: int, sample):
         stamp = self.stamp_ns(k)
-        messages = tick_messages(sample, stamp, ambient, ground_truth) if sample else []
+        ambient, ground_truth = self._ambient, self._ground_truth
+        if sample is None:
+            messages = []
+        elif self._fast_cdr:
+            messages = tick_messages_serialized(sample, stamp, ambient, ground_truth)
+        else:
+            messages = tick_messages(sample, stamp, ambient, ground_truth)
         return k, stamp, sample, [(self._pubs[t], m) for t, m in messages]
 
     def _publish(self, pending):
         k, stamp, sample, messages = pending
         if self._clock_pub is not None:
-            sec, nanosec = divmod(stamp, _NS)
-            self._clock_pub.publish(Clock(clock=Time(sec=sec, nanosec=nanosec)))
+            if self._fast_cdr:
+                self._clock_pub.publish(clock_serialized(stamp))
+            else:
+                sec, nanosec = divmod(stamp, _NS)
+                self._clock_pub.publish(Clock(clock=Time(sec=sec, nanosec=nanosec)))
         for pub, msg in messages:
             pub.publish(msg)
         self._k = k
@@ -468,14 +483,19 @@ class HydroRigNode(Node):
         paced = not (self._publish_clock and self._rtf == 0.0)
         scale = 1.0 if not self._publish_clock else (self._rtf or 1.0)
         try:
+            if paced and self._rt_priority > 0:
+                self._set_realtime_priority(self._rt_priority)
             k0 = self._k
-            if not self._publish_clock:
-                # Stamps are node clock at start + k*T: anchor both clocks now.
-                self._stamp_base_ns = self.get_clock().now().nanoseconds - k0 * period
+            pending = self._compute(k0 + 1)
+            # Anchor the deadlines (and the wall-clock stamps) only now, after the first
+            # tick's one-off costs; the first tick is re-stamped.
             t0 = monotonic_ns()
+            if not self._publish_clock:
+                # Stamps are node clock at start + k*T.
+                self._stamp_base_ns = self.get_clock().now().nanoseconds - k0 * period
+                pending = self._encode(k0 + 1, pending[2])
             self._diag_last = (t0, k0)
             self._status_last_ns = t0
-            pending = self._compute(k0 + 1)
             while not stop.is_set():
                 k = pending[0]
                 if scale == 1.0:
@@ -504,12 +524,29 @@ class HydroRigNode(Node):
                 self._thread_error = exc
                 self.get_logger().error(f"tick thread stopped: {_one_line(exc)}")
 
+    def _set_realtime_priority(self, priority: int) -> None:
+        """SCHED_FIFO for the tick thread only (Linux; needs CAP_SYS_NICE or an rtprio limit)."""
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        except (OSError, AttributeError) as exc:
+            self.get_logger().warning(
+                f"realtime_priority {priority}: SCHED_FIFO not permitted "
+                f"({getattr(exc, 'strerror', None) or exc}); the tick thread runs with normal "
+                f"scheduling (grant it with an rtprio limit, see limits.conf(5))")
+            return
+        self._scheduling = f"SCHED_FIFO {priority}"
+        self.get_logger().info(f"tick thread: {self._scheduling}")
+
     # ---------------------------------------------------------- housekeeping
     def _housekeeping(self, now_ns: int):
         if now_ns - self._diag_last[0] >= DIAGNOSTICS_PERIOD_NS:
             self.publish_diagnostics(now_ns)
-        if self._status_period_ns > 0 and now_ns - self._status_last_ns >= self._status_period_ns:
-            self._status_last_ns = now_ns
+        period = self._status_period_ns
+        if period > 0 and now_ns - self._status_last_ns >= period:
+            # Fixed schedule (no drift); re-anchor after a stall or a period change.
+            self._status_last_ns += period
+            if now_ns - self._status_last_ns >= period:
+                self._status_last_ns = now_ns
             self.get_logger().info(self.status_line())
 
     def status_line(self) -> str:
@@ -579,6 +616,8 @@ class HydroRigNode(Node):
             "sample_rate_hz": f"{_NS / self._period_ns:g}",
             "clock": "sim (/clock)" if self._publish_clock else "wall",
             "rmw": self._rmw,
+            "tick_thread_scheduling": self._scheduling,
+            "publish_encoding": "preserialized CDR" if self._fast_cdr else "message objects",
         }
         return DiagnosticStatus(
             level=level, name=f"{self.get_fully_qualified_name()}: emulator", message=message,
@@ -590,6 +629,34 @@ class HydroRigNode(Node):
         array = DiagnosticArray(status=[status])
         array.header.stamp = Time(sec=sec, nanosec=nanosec)
         self._diag_pub.publish(array)
+
+
+def _cdr_matches_rmw() -> bool:
+    """True if messages.tick_messages_serialized gives what this RMW's serializer gives.
+
+    Checked once at start-up on a probe sample (same encapsulation, same length,
+    deserializes to the same messages); otherwise the node publishes message objects.
+    """
+    from types import SimpleNamespace
+
+    from rclpy.serialization import deserialize_message, serialize_message
+    values = {"p_a": 1.5e6, "p_b": -2.5e4, "p_prv": 1.1e6, "q_a": 1.25e-4, "q_b": -3.5e-5,
+              "x": 0.125, "v": -0.25, "force": 1234.5, "contact": 0}
+    probe = SimpleNamespace(index=7, stamp_ns=7_000_000, truth=values,
+                            sensors={n: values[n] for n in SENSOR_NAMES},
+                            variances={n: 4.0 for n in SENSOR_NAMES})
+    stamp = 1_234_567_890_123_456_789
+    try:
+        for (topic, msg), (_, data) in zip(tick_messages(probe, stamp, 101325.0, True),
+                                           tick_messages_serialized(probe, stamp, 101325.0, True)):
+            ref = serialize_message(msg)
+            back = deserialize_message(data, type(msg))
+            if ref[:4] != data[:4] or len(ref) != len(data) or back != msg:
+                return False
+        clock = Clock(clock=Time(sec=stamp // _NS, nanosec=stamp % _NS))
+        return serialize_message(clock) == clock_serialized(stamp)
+    except Exception:  # noqa: B902 - any failure: use the generic path
+        return False
 
 
 def _one_line(exc: BaseException) -> str:

@@ -99,6 +99,10 @@ def _node_specs() -> List[ParamSpec]:
         ParamSpec("bdcv.initial_command", 1.0,
                   "BDCV spool command at start/reset without a scenario [-] (+1: supply->A, "
                   "B->tank; -1: reversed; 0: closed)", True, "node", range=(-1.0, 1.0)),
+        ParamSpec("realtime_priority", 0,
+                  "SCHED_FIFO priority of the tick thread (1..99; needs CAP_SYS_NICE or an "
+                  "rtprio limit, else a warning and normal scheduling); 0 = normal scheduling. "
+                  "Ignored when real_time_factor is 0 [-]", True, "node", range=(0, 99)),
         ParamSpec("status_period", 0.0,
                   "period of the one-line status log (sim time, x, P_A, P_B [bar gauge], "
                   "contact, real-time factor) [s]; 0 = off", False, "node",
