@@ -1,0 +1,467 @@
+"""The hydro_rig node in-process, driven deterministically over DDS (no launch).
+
+Each test makes its own rclpy Context, the node, a probe node and a
+SingleThreadedExecutor on that context.  Most tests step the emulator with
+``node.step(n)`` (no tick thread) and spin the executor until the probe has
+received what it waits for (a condition with a timeout, never a sleep); the
+real-time loop is exercised in the tests marked so.  Noise is seeded.
+conftest.py puts the session on loopback in a private ROS_DOMAIN_ID.
+"""
+from __future__ import annotations
+
+import contextlib
+import math
+import time
+
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import FluidPressure, JointState
+from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
+
+from hydro_rig_sim.errors import ParameterError
+from hydro_rig_sim.model import RigParameters
+from hydro_rig_sim.ros.messages import ns_from_stamp
+from hydro_rig_sim.ros.node import HydroRigNode
+from hydro_rig_sim.ros.topics import TOPICS
+
+AMBIENT = 101325.0
+PERIOD = 1_000_000
+RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+BEST_EFFORT = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+
+
+class Harness:
+    def __init__(self, ctx, executor, probe):
+        self.ctx, self.executor, self.probe = ctx, executor, probe
+        self.nodes = []
+        self.received = {}
+
+    def rig(self, *params, ns=None, start=False):
+        args = ["--ros-args"]
+        for p in params:
+            args += ["-p", p]
+        if ns:
+            args += ["-r", f"__ns:={ns}"]
+        node = HydroRigNode(context=self.ctx, cli_args=args)
+        self.nodes.append(node)
+        self.executor.add_node(node)
+        if start:
+            node.start()
+        return node
+
+    def listen(self, topic, msg_type, qos=RELIABLE):
+        box = self.received.setdefault(topic, [])
+        self.probe.create_subscription(msg_type, topic, box.append, qos)
+        return box
+
+    def spin_until(self, condition, timeout=10.0, what="condition"):
+        deadline = time.monotonic() + timeout
+        while not condition():
+            if time.monotonic() > deadline:
+                raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def wait_matched(self, node, topics, timeout=10.0):
+        """Wait until the probe's subscriptions are matched to the node's publishers."""
+        def ok():
+            return all(node._pubs[t].get_subscription_count() > 0 for t in topics)
+        self.spin_until(ok, timeout, f"subscriptions on {topics}")
+
+    def step(self, node, n, topic, batch=10):
+        """n ticks, in batches the reliable keep-last-10 writer can hold; wait for delivery."""
+        box = self.received[topic]
+        for done in range(0, n, batch):
+            k = min(batch, n - done)
+            target = len(box) + k
+            node.step(k)
+            self.spin_until(lambda: len(box) >= target, 10.0, f"{k} samples on {topic}")
+
+    def call(self, future, timeout=10.0):
+        self.spin_until(future.done, timeout, "service response")
+        return future.result()
+
+
+@pytest.fixture
+def h():
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    executor = SingleThreadedExecutor(context=ctx)
+    probe = rclpy.create_node("probe", context=ctx)
+    executor.add_node(probe)
+    harness = Harness(ctx, executor, probe)
+    try:
+        yield harness
+    finally:
+        for node in harness.nodes:
+            node.stop()
+        executor.shutdown()
+        for node in harness.nodes:
+            node.destroy_node()
+        probe.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+
+
+def _stamps(box):
+    return [ns_from_stamp(m.header.stamp) for m in box]
+
+
+def _publish_until(h, publisher, value, condition, what):
+    """Publish a command (best effort may be lost before matching) until it is in force."""
+    deadline = time.monotonic() + 10.0
+    while not condition():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out waiting for {what}")
+        publisher.publish(Float64(data=value))
+        end = time.monotonic() + 0.05
+        while time.monotonic() < end and not condition():
+            h.executor.spin_once(timeout_sec=0.01)
+
+
+# ------------------------------------------------------------------ graph
+def test_topic_names_types_qos_and_service(h):
+    node = h.rig()
+    expected_pubs = {"/" + t.name.lstrip("/"): t.type for t in TOPICS
+                     if t.direction == "pub" and t.name != "/clock"}
+    expected_subs = {"/" + t.name: t.type for t in TOPICS if t.direction == "sub"}
+
+    def graph():
+        pubs = dict(h.probe.get_publisher_names_and_types_by_node("hydro_rig", "/"))
+        subs = dict(h.probe.get_subscriber_names_and_types_by_node("hydro_rig", "/"))
+        srvs = dict(h.probe.get_service_names_and_types_by_node("hydro_rig", "/"))
+        return pubs, subs, srvs
+
+    h.spin_until(lambda: expected_pubs.keys() <= graph()[0].keys(), what="publishers in the graph")
+    pubs, subs, srvs = graph()
+    for name, type_ in expected_pubs.items():
+        assert pubs[name] == [type_], name
+    assert "/clock" not in pubs                       # only with publish_clock
+    for name, type_ in expected_subs.items():
+        assert subs[name] == [type_], name
+    assert srvs["/reset"] == ["std_srvs/srv/Trigger"]
+    for info in h.probe.get_publishers_info_by_topic("/sensors/p_a"):
+        assert info.qos_profile.reliability == ReliabilityPolicy.RELIABLE
+    for pub in node.publishers:     # depth is not visible in the graph: ask the publishers
+        if pub.topic_name != "/parameter_events":
+            assert pub.qos_profile.depth == 10, pub.topic_name
+            assert pub.qos_profile.reliability == ReliabilityPolicy.RELIABLE
+    for info in h.probe.get_subscriptions_info_by_topic("/prv/command"):
+        assert info.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
+    assert node.get_name() == "hydro_rig"
+
+
+def test_ground_truth_off_clock_on_and_qos_override(h):
+    node = h.rig("publish_ground_truth:=false", "publish_clock:=true",
+          "qos_overrides./sensors/p_a.publisher.reliability:=best_effort",
+          "qos_overrides./sensors/p_a.publisher.depth:=50")
+
+    def pubs():
+        return dict(h.probe.get_publisher_names_and_types_by_node("hydro_rig", "/"))
+    h.spin_until(lambda: "/clock" in pubs() and "/sensors/q_b" in pubs(), what="publishers")
+    assert not any(name.startswith("/ground_truth/") for name in pubs())
+    assert pubs()["/clock"] == ["rosgraph_msgs/msg/Clock"]
+    (info,) = h.probe.get_publishers_info_by_topic("/sensors/p_a")
+    assert info.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
+    assert node._pubs["sensors/p_a"].qos_profile.depth == 50
+
+
+def test_namespace_remap_gives_a_second_rig(h):
+    rig0 = h.rig("seed:=1")
+    rig1 = h.rig("seed:=2", ns="/rig1")
+    assert rig1.get_fully_qualified_name() == "/rig1/hydro_rig"
+
+    def names(ns):
+        return dict(h.probe.get_publisher_names_and_types_by_node("hydro_rig", ns))
+    h.spin_until(lambda: "/rig1/sensors/p_a" in names("/rig1") and "/sensors/p_a" in names("/"),
+                 what="both rigs in the graph")
+    assert "/rig1/ground_truth/piston" in names("/rig1")
+    assert "/diagnostics" in names("/rig1")                   # global by convention
+    srvs = dict(h.probe.get_service_names_and_types_by_node("hydro_rig", "/rig1"))
+    assert "/rig1/reset" in srvs
+    subs = dict(h.probe.get_subscriber_names_and_types_by_node("hydro_rig", "/rig1"))
+    assert {"/rig1/prv/command", "/rig1/bdcv/command"} <= subs.keys()
+    # commands reach only the addressed rig
+    box0 = h.listen("/sensors/p_a", FluidPressure)
+    box1 = h.listen("/rig1/sensors/p_a", FluidPressure)
+    pub = h.probe.create_publisher(Float64, "/rig1/prv/command", 10)
+    _publish_until(h, pub, 2.0e6, lambda: rig1.emulator.prv_setpoint == 2.0e6, "rig1 command")
+    assert rig0.emulator.prv_setpoint == 0.0
+    h.wait_matched(rig0, ["sensors/p_a"])
+    h.wait_matched(rig1, ["sensors/p_a"])
+    rig0.step(1)
+    rig1.step(1)
+    h.spin_until(lambda: box0 and box1, what="a sample from each rig")
+
+
+# ------------------------------------------------------------------ time
+def test_stamps_strictly_periodic_at_the_sample_period(h):
+    node = h.rig("sample_rate_hz:=500.0")
+    p_a = h.listen("/sensors/p_a", FluidPressure)
+    piston = h.listen("/ground_truth/piston", JointState)
+    h.wait_matched(node, ["sensors/p_a", "ground_truth/piston"])
+    h.step(node, 300, "/sensors/p_a")
+    h.spin_until(lambda: len(piston) >= 300, what="piston samples")
+    for box in (p_a, piston):
+        stamps = _stamps(box)
+        assert len(stamps) == 300
+        assert all(b - a == 2_000_000 for a, b in zip(stamps, stamps[1:]))
+        assert stamps[0] == node.stamp_ns(1)
+    assert _stamps(p_a) == _stamps(piston)
+
+
+def test_real_time_loop_wall_clock_stamps(h):
+    """Tick thread at 1 kHz in wall-clock mode: stamps on the exact grid, close to wall time."""
+    node = h.rig("publish_ground_truth:=false",
+                 "qos_overrides./sensors/p_a.publisher.depth:=1000")
+    box = h.listen("/sensors/p_a", FluidPressure)
+    h.wait_matched(node, ["sensors/p_a"])
+    node.start()
+    h.spin_until(lambda: len(box) >= 400, 20.0, "400 samples")
+    node.stop()
+    received = time.time_ns()
+    stamps = _stamps(box)
+    steps = [b - a for a, b in zip(stamps, stamps[1:])]
+    assert all(s > 0 and s % PERIOD == 0 for s in steps)             # strictly increasing, on grid
+    assert sum(s == PERIOD for s in steps) >= 0.95 * len(steps)      # (loss only if CI starves us)
+    assert abs(received - stamps[-1]) < 0.5e9                          # wall-clock stamps
+    assert node.lag_stats.count >= 400
+
+
+def test_publish_clock_sim_time_from_zero_and_real_time_factor(h):
+    node = h.rig("publish_clock:=true", "real_time_factor:=3.0", "publish_ground_truth:=false")
+    clock = h.listen("/clock", Clock)
+    p_a = h.listen("/sensors/p_a", FluidPressure)
+    h.wait_matched(node, ["/clock", "sensors/p_a"])
+    node.start()
+    h.spin_until(lambda: len(clock) >= 10, 10.0, "/clock")
+    wall0, k0 = time.monotonic(), node.tick_count
+    h.spin_until(lambda: time.monotonic() - wall0 >= 1.0, 5.0, "1 s")
+    wall1, k1 = time.monotonic(), node.tick_count
+    node.stop()
+    h.spin_until(lambda: ns_from_stamp(clock[-1].clock) == node.stamp_ns(node.tick_count),
+                 5.0, "the last /clock")
+    ticks = [ns_from_stamp(c.clock) for c in clock]
+    assert ticks[0] < 1_000_000_000 and ticks[0] % PERIOD == 0          # sim time starts at 0
+    assert all(b > a and (b - a) % PERIOD == 0 for a, b in zip(ticks, ticks[1:]))
+    assert 2.0 < (k1 - k0) * PERIOD / 1e9 / (wall1 - wall0) < 3.6       # ~3x real time
+    stamps = _stamps(p_a)
+    assert stamps[0] < 1_000_000_000 and all(s % PERIOD == 0 for s in stamps)
+
+
+def test_diagnostics_from_the_running_node(h):
+    node = h.rig("publish_clock:=true", "real_time_factor:=1.0", "scenario:=paper")
+    diags = h.listen("/diagnostics", DiagnosticArray)
+    node.start()
+    h.spin_until(lambda: len(diags) >= 2, 6.0, "two /diagnostics messages")
+    node.stop()
+    (status,) = diags[-1].status
+    values = {kv.key: kv.value for kv in status.values}
+    assert status.name == "/hydro_rig: emulator" and status.hardware_id == "hydro_rig_sim"
+    assert 0.8 < float(values["real_time_factor"]) < 1.2
+    assert int(values["ticks_missed"]) >= 0 and int(values["ticks"]) >= 1000
+    assert values["contact"] in ("FREE", "CAP_0", "CAP_L")
+    assert values["prv_command_age_s"] == "never" and values["bdcv_command_age_s"] == "never"
+    assert values["rmw"] == rclpy.get_rmw_implementation_identifier()
+    assert values["scenario"] == "paper" and values["prv_source"] == "scenario"
+    assert float(values["lag_p99_us_total"]) >= 0.0
+
+
+# ------------------------------------------------------------------ commands
+@pytest.mark.parametrize("qos", [RELIABLE, BEST_EFFORT], ids=["reliable", "best_effort"])
+def test_p_prv_follows_a_prv_command(h, qos):
+    node = h.rig("prv.initial_setpoint:=0.0", "seed:=4")
+    truth = h.listen("/ground_truth/p_prv", FluidPressure)
+    sensor = h.listen("/sensors/p_prv", FluidPressure)
+    h.wait_matched(node, ["ground_truth/p_prv", "sensors/p_prv"])
+    h.step(node, 20, "/ground_truth/p_prv")
+    assert truth[-1].fluid_pressure == pytest.approx(AMBIENT, abs=1.0)
+    pub = h.probe.create_publisher(Float64, "prv/command", qos)
+    _publish_until(h, pub, 2.0e6, lambda: node.emulator.prv_setpoint == 2.0e6, "the command")
+    h.step(node, 250, "/ground_truth/p_prv")       # 12 PRV time constants
+    assert truth[-1].fluid_pressure == pytest.approx(2.0e6 + AMBIENT, rel=2e-3)
+    assert sensor[-1].fluid_pressure == pytest.approx(2.0e6 + AMBIENT, abs=6 * 15250.0)
+    assert sensor[-1].variance == pytest.approx(15250.0 ** 2)
+    assert [p.fluid_pressure for p in truth[20:40]] == sorted(p.fluid_pressure for p in truth[20:40])
+
+
+def test_piston_stops_for_zero_and_reverses_for_negative_bdcv(h):
+    node = h.rig("prv.initial_setpoint:=1.1e6", "bdcv.initial_command:=1.0")
+    piston = h.listen("/ground_truth/piston", JointState)
+    h.wait_matched(node, ["ground_truth/piston"])
+    pub = h.probe.create_publisher(Float64, "bdcv/command", RELIABLE)
+    h.step(node, 300, "/ground_truth/piston", batch=10)
+    assert piston[-1].velocity[0] < -0.05                    # +1: supply -> A, towards x = 0
+    x_moving = piston[-1].position[0]
+    _publish_until(h, pub, 0.0, lambda: node.emulator.bdcv_command == 0.0, "bdcv 0")
+    h.step(node, 300, "/ground_truth/piston")
+    assert abs(piston[-1].velocity[0]) < 1e-3                # ports shut: piston stops
+    x_stopped = piston[-1].position[0]
+    assert 0.0 < x_stopped < x_moving
+    h.step(node, 100, "/ground_truth/piston")
+    assert abs(piston[-1].position[0] - x_stopped) < 1e-4
+    _publish_until(h, pub, -1.0, lambda: node.emulator.bdcv_command == -1.0, "bdcv -1")
+    h.step(node, 300, "/ground_truth/piston")
+    assert piston[-1].velocity[0] > 0.02                     # reversed: towards x = L
+    assert piston[-1].position[0] > x_stopped
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+def test_non_finite_commands_are_ignored(h, bad):
+    """After NaN/inf the run is sample-for-sample the run without it."""
+    runs = []
+    for with_bad in (True, False):
+        node = h.rig("prv.initial_setpoint:=1.1e6", "seed:=9", ns=f"/run{int(with_bad)}")
+        topic = f"/run{int(with_bad)}/ground_truth/piston"
+        box = h.listen(topic, JointState)
+        h.wait_matched(node, ["ground_truth/piston"])
+        pub = h.probe.create_publisher(Float64, f"/run{int(with_bad)}/bdcv/command", RELIABLE)
+        _publish_until(h, pub, 0.5, lambda: node.emulator.bdcv_command == 0.5, "bdcv 0.5")
+        h.step(node, 50, topic)
+        if with_bad:
+            for _ in range(5):
+                pub.publish(Float64(data=bad))
+            h.spin_until(lambda: node._command_log.get("bdcv", (0, 0))[1] >= 4, what="5 NaNs")
+            assert node.emulator.bdcv_command == 0.5           # last valid command in force
+        h.step(node, 100, topic)
+        runs.append([(m.position[0], m.velocity[0], m.effort[0]) for m in box])
+    assert runs[0] == runs[1]
+    assert len(runs[0]) == 150
+
+
+def test_out_of_range_command_is_clamped(h):
+    node = h.rig()
+    pub = h.probe.create_publisher(Float64, "bdcv/command", RELIABLE)
+    _publish_until(h, pub, 7.0, lambda: node._command_log.get("bdcv") is not None, "clamp")
+    assert node.emulator.bdcv_command == 1.0
+
+
+# ------------------------------------------------------------------ reset
+def test_reset_service(h):
+    node = h.rig("scenario:=paper", "seed:=2")
+    piston = h.listen("/ground_truth/piston", JointState)
+    p_a = h.listen("/sensors/p_a", FluidPressure)
+    h.wait_matched(node, ["ground_truth/piston", "sensors/p_a"])
+    pub = h.probe.create_publisher(Float64, "prv/command", RELIABLE)
+    h.step(node, 400, "/ground_truth/piston")
+    _publish_until(h, pub, 5.0e5, lambda: node.emulator.prv_setpoint == 5.0e5, "prv command")
+    h.step(node, 10, "/ground_truth/piston")
+    assert piston[-1].position[0] < 0.15                     # stroked
+    first_sensor = p_a[0].fluid_pressure
+    client = h.probe.create_client(Trigger, "reset")
+    h.spin_until(client.service_is_ready, what="reset service")
+    response = h.call(client.call_async(Trigger.Request()))
+    assert response.success and "reset" in response.message
+    assert node.emulator.prv_setpoint == 0.0                    # default command ...
+    before = len(piston)
+    h.step(node, 1, "/ground_truth/piston")
+    assert node.emulator.prv_setpoint == pytest.approx(1.1e6)   # ... then the scenario again
+    h.spin_until(lambda: len(p_a) >= before + 1, what="sensor sample")
+    after = piston[-1]
+    assert after.position[0] == pytest.approx(0.2, abs=1e-6)  # initial state x = L
+    assert p_a[before].fluid_pressure == first_sensor          # same seeded noise again
+    stamps = _stamps(piston)
+    assert all(b - a == PERIOD for a, b in zip(stamps, stamps[1:]))   # time continues
+
+
+# ------------------------------------------------------------------ parameters
+def _set(h, node_name, *params):
+    client = AsyncParameterClient(h.probe, node_name)
+    h.spin_until(lambda: client.services_are_ready(), what="parameter services")
+    return h.call(client.set_parameters(list(params))).results
+
+
+def test_parameters_declared_with_descriptors(h):
+    node = h.rig()
+    for name, unit, *_rest in RigParameters.describe():
+        d = node.describe_parameter(f"plant.{name}")
+        assert unit in d.description and d.description
+        assert node.get_parameter(f"plant.{name}").value == getattr(RigParameters.defaults(), name)
+    assert node.describe_parameter("plant.m").read_only
+    assert not node.describe_parameter("plant.tau_prv").read_only
+    assert node.describe_parameter("plant.m").floating_point_range[0].from_value == 0.0
+    d = node.describe_parameter("sensors.p_a.decimation")
+    assert d.integer_range[0].from_value == 1 and not d.read_only
+    for name in ("sample_rate_hz", "ambient_pressure", "seed", "publish_ground_truth",
+                 "publish_clock", "real_time_factor", "scenario", "prv.initial_setpoint",
+                 "bdcv.initial_command", "status_period"):
+        assert node.describe_parameter(name).description, name
+    assert node.get_parameter("bdcv.initial_command").value == 1.0
+    assert node.get_parameter("ambient_pressure").value == AMBIENT
+
+
+def test_run_time_parameter_changes(h):
+    node = h.rig("seed:=3")
+    p_a = h.listen("/sensors/p_a", FluidPressure)
+    h.wait_matched(node, ["sensors/p_a"])
+    # bad value: refused with a reason, nothing changes
+    (r,) = _set(h, "hydro_rig", Parameter("plant.tau_prv", value=-0.01))
+    assert not r.successful and "tau_prv" in r.reason
+    assert node.get_parameter("plant.tau_prv").value == RigParameters.defaults().tau_prv
+    assert node.emulator.rig.params.tau_prv == RigParameters.defaults().tau_prv
+    # a cross-field rule of the core (range_max > range_min): refused, nothing changes
+    (r,) = _set(h, "hydro_rig", Parameter("sensors.p_a.range_max", value=-2.0e5))
+    assert not r.successful and "range_max" in r.reason
+    # geometry is read-only at run time
+    (r,) = _set(h, "hydro_rig", Parameter("plant.m", value=30.0))
+    assert not r.successful and "read-only" in r.reason
+    assert node.get_parameter("plant.m").value == 20.0
+    (r,) = _set(h, "hydro_rig", Parameter("sample_rate_hz", value=2000.0))
+    assert not r.successful
+    # atomic: one bad value in a batch refuses the whole batch
+    client = AsyncParameterClient(h.probe, "hydro_rig")
+    r = h.call(client.set_parameters_atomically([
+        Parameter("plant.tau_spool", value=0.01),
+        Parameter("sensors.p_a.noise_sigma", value=-1.0)])).result
+    assert not r.successful and "sensors.p_a.noise_sigma" in r.reason
+    assert node.emulator.rig.params.tau_spool == RigParameters.defaults().tau_spool
+    assert node.get_parameter("plant.tau_spool").value == RigParameters.defaults().tau_spool
+    # valves and sensors change live
+    (r,) = _set(h, "hydro_rig", Parameter("plant.tau_prv", value=0.05))
+    assert r.successful and node.emulator.rig.params.tau_prv == 0.05
+    (r,) = _set(h, "hydro_rig", Parameter("sensors.p_a.noise_sigma", value=0.0))
+    assert r.successful
+    (r,) = _set(h, "hydro_rig", Parameter("ambient_pressure", value=100000.0))
+    assert r.successful
+    h.step(node, 1, "/sensors/p_a")
+    assert p_a[-1].variance == 0.0
+    truth = node._last_sample.truth["p_a"]
+    assert p_a[-1].fluid_pressure == pytest.approx(truth + 100000.0, abs=100.0)  # ADC step only
+
+
+def test_decimated_sensor_publishes_only_when_due(h):
+    node = h.rig("sensors.p_b.decimation:=4")
+    p_b = h.listen("/sensors/p_b", FluidPressure)
+    gt = h.listen("/ground_truth/p_b", FluidPressure)
+    h.wait_matched(node, ["sensors/p_b", "ground_truth/p_b"])
+    h.step(node, 40, "/ground_truth/p_b")
+    h.spin_until(lambda: len(p_b) >= 10, what="decimated samples")
+    assert len(p_b) == 10 and len(gt) == 40
+    assert _stamps(p_b) == [node.stamp_ns(k) for k in range(4, 41, 4)]
+
+
+@pytest.mark.parametrize("param, message", [
+    ("plant.m:=-1.0", "plant.m: must be > 0"),
+    ("plant.m:=abc", "plant.m: must be of type double"),
+    ("plant.mass:=1.0", "plant.mass: unknown parameter"),
+    ("sensors.q_a.decimation:=0", "sensors.q_a.decimation:"),
+    ("sample_rate_hz:=3000.0", "sample_rate_hz:"),
+    ("real_time_factor:=5.0", "real_time_factor: must be 1.0 unless publish_clock"),
+    ("scenario:=/nonexistent.yaml", "scenario:"),
+])
+def test_bad_start_up_parameter_raises_one_line_error(h, param, message):
+    with pytest.raises(ParameterError) as info:
+        h.rig(param)
+    assert str(info.value).startswith(message)
+    assert "\n" not in str(info.value)
+
+
+def test_integer_for_double_is_accepted_at_start_up(h):
+    node = h.rig("plant.m:=25", "ambient_pressure:=100000")
+    assert node.get_parameter("plant.m").value == 25.0
+    assert node.emulator.rig.params.m == 25.0
