@@ -1,0 +1,217 @@
+"""hydro_rig_node as a separate process, talked to only over DDS (like a lab controller).
+
+The child inherits this session's environment from conftest.py (loopback only,
+private ROS_DOMAIN_ID).  Waits are conditions with timeouts, never fixed sleeps.
+"""
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import sysconfig
+import time
+from pathlib import Path
+
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import FluidPressure
+from std_msgs.msg import Float64
+
+REPO = Path(__file__).resolve().parents[1]
+PKG = "hydro_rig_sim"
+AMBIENT = 101325.0
+RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def _node_cmd():
+    script = Path(sysconfig.get_path("scripts")) / "hydro_rig_node"
+    if script.is_file():
+        return [str(script)]
+    return [sys.executable, "-m", "hydro_rig_sim.ros.node"]
+
+
+class Rig:
+    """A node process and a log file."""
+
+    def __init__(self, cmd, log: Path, env=None, cwd=None):
+        self.log = log
+        with open(log, "wb") as out:
+            self.proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, env=env,
+                                         cwd=cwd)
+
+    def text(self):
+        return self.log.read_text(errors="replace")
+
+    def stop(self, sig=signal.SIGINT, timeout=15.0):
+        if self.proc.poll() is None:
+            self.proc.send_signal(sig)
+        try:
+            return self.proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+            raise AssertionError(f"node did not exit on {sig!r} within {timeout} s:\n{self.text()}")
+
+
+class Controller:
+    """The test's own DDS participant."""
+
+    def __init__(self):
+        self.ctx = rclpy.Context()
+        rclpy.init(context=self.ctx)
+        self.node = rclpy.create_node("lab_controller", context=self.ctx)
+        self.executor = SingleThreadedExecutor(context=self.ctx)
+        self.executor.add_node(self.node)
+
+    def spin_until(self, condition, timeout, what, rig=None, every=None):
+        deadline = time.monotonic() + timeout
+        while not condition():
+            if rig is not None and rig.proc.poll() is not None:
+                raise AssertionError(f"node exited ({rig.proc.returncode}):\n{rig.text()}")
+            if time.monotonic() > deadline:
+                extra = f"\nnode log:\n{rig.text()}" if rig is not None else ""
+                raise AssertionError(f"timed out after {timeout} s waiting for {what}{extra}")
+            if every is not None:
+                every()
+            self.executor.spin_once(timeout_sec=0.02)
+
+    def close(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.ctx)
+
+
+@pytest.fixture
+def controller():
+    c = Controller()
+    try:
+        yield c
+    finally:
+        c.close()
+
+
+# ------------------------------------------------------------------ start-up errors
+@pytest.mark.parametrize("args, name", [
+    (["-p", "plant.m:=-1.0"], "plant.m"),
+    (["-p", "sensors.p_a.decimation:=0"], "sensors.p_a.decimation"),
+    (["-p", "plant.lambda_A:=abc"], "plant.lambda_A"),
+    (["-p", "scenario:=no_such_scenario"], "scenario"),
+    (["-p", "plant.masss:=3.0"], "plant.masss"),
+])
+def test_bad_start_up_parameter_exits_non_zero_with_one_line(args, name):
+    proc = subprocess.run(_node_cmd() + ["--ros-args"] + args, capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode != 0
+    lines = [line for line in (proc.stdout + proc.stderr).splitlines() if line.strip()]
+    assert len(lines) == 1, lines
+    assert "Traceback" not in lines[0] and name in lines[0] and "error" in lines[0]
+
+
+# ------------------------------------------------------------------ lab controller
+def test_lab_controller_over_dds(controller, tmp_path):
+    """Publish a PRV setpoint; the pressures respond; SIGINT ends the node cleanly."""
+    rig = Rig(_node_cmd() + ["--ros-args", "-p", "prv.initial_setpoint:=0.0",
+                             "-p", "bdcv.initial_command:=1.0", "-p", "seed:=11"],
+              tmp_path / "node.log")
+    try:
+        c = controller
+        p_prv, p_a, diags = [], [], []
+        c.node.create_subscription(FluidPressure, "sensors/p_prv", p_prv.append, RELIABLE)
+        c.node.create_subscription(FluidPressure, "sensors/p_a", p_a.append, RELIABLE)
+        c.node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
+        cmd = c.node.create_publisher(Float64, "prv/command", 10)
+        c.spin_until(lambda: len(p_prv) >= 10, 90.0, "sensor samples", rig)
+        assert p_prv[-1].fluid_pressure == pytest.approx(AMBIENT, abs=5 * 15250.0)
+        assert p_prv[-1].header.frame_id == "p_prv"
+        c.spin_until(lambda: p_prv[-1].fluid_pressure > AMBIENT + 1.8e6, 20.0,
+                     "P_PRV to follow the 20 bar setpoint", rig,
+                     every=lambda: cmd.publish(Float64(data=2.0e6)))
+        # BDCV +1 connects A to the supply: P_A rises behind P_PRV
+        c.spin_until(lambda: p_a[-1].fluid_pressure > AMBIENT + 5e5, 20.0, "P_A to rise", rig)
+        c.spin_until(lambda: any(kv.key == "prv_command_age_s" and kv.value != "never"
+                                 for d in diags for st in d.status for kv in st.values),
+                     10.0, "diagnostics to report the command", rig)
+        stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in p_prv]
+        assert all(b > a and (b - a) % 1_000_000 == 0 for a, b in zip(stamps, stamps[1:]))
+    finally:
+        code = rig.stop(signal.SIGINT)
+    assert code == 0, rig.text()
+    assert "Traceback" not in rig.text()
+
+
+def test_sigterm_is_a_clean_exit(controller, tmp_path):
+    rig = Rig(_node_cmd() + ["--ros-args", "-p", "publish_ground_truth:=false"],
+              tmp_path / "node.log")
+    try:
+        box = []
+        controller.node.create_subscription(FluidPressure, "sensors/p_a", box.append, RELIABLE)
+        controller.spin_until(lambda: box, 90.0, "a sample", rig)
+    finally:
+        code = rig.stop(signal.SIGTERM)
+    assert code == 0 and "Traceback" not in rig.text(), rig.text()
+
+
+# ------------------------------------------------------------------ colcon-installed node
+def _colcon() -> str:
+    exe = Path(sys.executable).parent / "colcon"
+    if exe.exists():
+        return str(exe)
+    found = shutil.which("colcon")
+    if not found:
+        pytest.fail("colcon not installed (it is pinned in requirements.txt)")
+    return found
+
+
+def test_colcon_installed_node_runs_with_the_installed_parameter_file(controller, tmp_path):
+    """Build like test_packaging.py does, then run install/.../lib/hydro_rig_sim/hydro_rig_node
+    with --params-file share/hydro_rig_sim/config/rig.yaml from the sourced workspace."""
+    src = tmp_path / "src" / PKG
+    src.mkdir(parents=True)
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "*.egg-info", ".pytest_cache")
+    for name in ("package.xml", "setup.py", "setup.cfg", "resource", "config", PKG):
+        path = REPO / name
+        if path.is_dir():
+            shutil.copytree(path, src / name, ignore=ignore)
+        elif path.exists():
+            shutil.copy2(path, src / name)
+    env = dict(os.environ)
+    env["COLCON_HOME"] = str(tmp_path / "colcon_home")
+    for var in ("COLCON_DEFAULTS_FILE", "AMENT_PREFIX_PATH", "COLCON_PREFIX_PATH"):
+        env.pop(var, None)
+    build = subprocess.run(
+        [_colcon(), "--log-base", str(tmp_path / "log"), "build",
+         "--base-paths", str(tmp_path / "src"), "--build-base", str(tmp_path / "build"),
+         "--install-base", str(tmp_path / "install"),
+         "--event-handlers", "console_cohesion+", "desktop_notification-", "status-",
+         "terminal_title-"],
+        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+    assert build.returncode == 0, f"{build.stdout}\n{build.stderr}"
+    prefix = tmp_path / "install" / PKG
+    exe = prefix / "lib" / PKG / "hydro_rig_node"
+    params = prefix / "share" / PKG / "config" / "rig.yaml"
+    assert exe.is_file() and params.is_file()
+    setup = tmp_path / "install" / "local_setup.bash"
+    # The sourced workspace must import the installed copy, not the source tree / venv.
+    where = subprocess.run(
+        ["bash", "-c", f"source {setup} && cd / && {sys.executable} -c "
+                       f"'import hydro_rig_sim.ros.node as n; print(n.__file__)'"],
+        env=env, capture_output=True, text=True, timeout=60)
+    assert where.returncode == 0 and where.stdout.strip().startswith(str(prefix)), where
+    rig = Rig(["bash", "-c", f"source {setup} && exec {exe} --ros-args --params-file {params} "
+                             f"-p publish_ground_truth:=false -r __ns:=/installed"],
+              tmp_path / "node.log", env=env, cwd="/")
+    try:
+        box = []
+        controller.node.create_subscription(FluidPressure, "/installed/sensors/p_a", box.append,
+                                            RELIABLE)
+        controller.spin_until(lambda: len(box) >= 5, 90.0, "samples from the installed node",
+                              rig)
+        assert box[-1].header.frame_id == "p_a"
+    finally:
+        code = rig.stop(signal.SIGINT)
+    assert code == 0, rig.text()
