@@ -220,6 +220,7 @@ def run_once(args) -> dict:
         "lost": lost, "duplicated": dup, "nonperiodic": nonperiodic,
         "float_count_mismatch": float_mismatch,
         "rmw": last.get("rmw", "?"),
+        "scheduling": last.get("tick_thread_scheduling", "?"),
     }
 
 
@@ -242,13 +243,14 @@ def print_table(results, args):
         ("lost", "lost samples (stamped topics)", "{:d}"),
         ("duplicated", "duplicated samples", "{:d}"),
         ("nonperiodic", "stamp steps != 1 period", "{:d}"),
-        ("float_count_mismatch", "Float64 count mismatch", "{:.0f}"),
+        ("float_count_mismatch", "Float64 count diff (window edges, <=2)", "{:.0f}"),
     ]
     r0 = results[0]
     print(f"hydro_rig node benchmark  {datetime.date.today().isoformat()}  "
           f"{platform.node()}  {os.cpu_count()} CPUs  rmw {r0['rmw']}  "
           f"1 kHz, paper scenario, every topic on, {args.duration:g} s window, "
-          f"subscriber: separate process ({r0['executor']})")
+          f"subscriber: separate process ({r0['executor']}), "
+          f"tick thread {r0['scheduling']}")
     head = f"{'metric':40s}" + "".join(f"{'run ' + str(i + 1):>10s}" for i in range(len(results)))
     if len(results) > 1:
         head += f"{'median':>10s}"

@@ -465,3 +465,21 @@ def test_integer_for_double_is_accepted_at_start_up(h):
     node = h.rig("plant.m:=25", "ambient_pressure:=100000")
     assert node.get_parameter("plant.m").value == 25.0
     assert node.emulator.rig.params.m == 25.0
+
+
+def test_ground_truth_can_be_switched_live(h):
+    node = h.rig("publish_ground_truth:=false")
+    sensor = h.listen("/sensors/p_a", FluidPressure)
+    truth = h.listen("/ground_truth/p_a", FluidPressure)
+    h.wait_matched(node, ["sensors/p_a"])
+    h.step(node, 5, "/sensors/p_a")
+    assert "ground_truth/p_a" not in node._pubs and not truth
+    (r,) = _set(h, "hydro_rig", Parameter("publish_ground_truth", value=True))
+    assert r.successful
+    h.wait_matched(node, ["ground_truth/p_a"])
+    h.step(node, 5, "/ground_truth/p_a")
+    assert _stamps(truth) == _stamps(sensor)[5:]
+    (r,) = _set(h, "hydro_rig", Parameter("publish_ground_truth", value=False))
+    assert r.successful
+    h.step(node, 5, "/sensors/p_a")
+    assert len(truth) == 5

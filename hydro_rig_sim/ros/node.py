@@ -32,6 +32,7 @@ emulator's initial state but time (stamps, /clock) continues.
 from __future__ import annotations
 
 import ctypes
+import gc
 import math
 import os
 import sys
@@ -461,6 +462,11 @@ class HydroRigNode(Node):
             return
         if sys.getswitchinterval() > SWITCH_INTERVAL_S:
             sys.setswitchinterval(SWITCH_INTERVAL_S)
+        # A full garbage collection walks every object (rclpy, numpy, numba: ~130k,
+        # 25-30 ms) and would stall a tick; objects alive now are start-up state, so move
+        # them out of the collector's reach.  Per-tick garbage is freed by refcounting.
+        gc.collect()
+        gc.freeze()
         self._stop.clear()
         self._thread = threading.Thread(target=self._run, name="hydro_rig_tick", daemon=True)
         self._thread.start()
