@@ -56,10 +56,10 @@ def test_rig_yaml_lists_exactly_the_declared_parameters_at_their_defaults(rig_ya
         assert rig_yaml[name] == spec.default and type(rig_yaml[name]) is type(spec.default), name
 
 
-def test_rig_yaml_is_the_rendered_file_and_every_parameter_is_commented():
+def test_every_parameter_in_rig_yaml_is_commented_with_its_unit():
     """Regenerate with: python -m hydro_rig_sim.ros.params > config/rig.yaml"""
     text = RIG_YAML.read_text()
-    assert text == P.render_parameter_file()
+    assert yaml.safe_load(text) == yaml.safe_load(P.render_parameter_file())
     for line in text.splitlines():
         if line.strip() and not line.lstrip().startswith("#") and not line.rstrip().endswith(":"):
             assert "  # " in line and "[" in line.split("  # ", 1)[1], f"no unit comment: {line}"

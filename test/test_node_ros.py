@@ -9,7 +9,6 @@ conftest.py puts the session on loopback in a private ROS_DOMAIN_ID.
 """
 from __future__ import annotations
 
-import contextlib
 import math
 import time
 
@@ -483,3 +482,16 @@ def test_ground_truth_can_be_switched_live(h):
     assert r.successful
     h.step(node, 5, "/sensors/p_a")
     assert len(truth) == 5
+
+
+def test_a_dying_tick_loop_is_reported(h, monkeypatch):
+    node = h.rig()
+    calls = []
+    node.on_fatal = calls.append
+
+    def broken():
+        raise RuntimeError("boom")
+    monkeypatch.setattr(node.emulator, "tick", broken)
+    node.start()
+    h.spin_until(lambda: calls, 5.0, "on_fatal")
+    assert isinstance(node._thread_error, RuntimeError) and calls == [node._thread_error]

@@ -46,7 +46,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
                               ParameterException)
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos_overriding_options import QoSOverridingOptions
@@ -154,6 +154,8 @@ class HydroRigNode(Node):
         self._stop = threading.Event()
         self._thread: Optional[threading.Thread] = None
         self._thread_error: Optional[BaseException] = None
+        #: Called (from the tick thread) if the tick loop dies; main() shuts rclpy down.
+        self.on_fatal = None
         self._declare_parameters()
         cfg = self._cfg
         self._period_ns = P.period_ns(cfg["sample_rate_hz"])
@@ -221,9 +223,9 @@ class HydroRigNode(Node):
             for name in ("prv", "bdcv")]
         self._reset_srv = self.create_service(Trigger, "reset", self._on_reset)
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        clock = f"sim time x{self._rtf:g}" if self._publish_clock else "wall clock"
         self.get_logger().info(
-            f"rig emulator ready: {cfg['sample_rate_hz']:g} Hz, "
-            f"{'sim time, real_time_factor ' + format(self._rtf, 'g') if self._publish_clock else 'wall clock'}, "
+            f"rig emulator ready: {cfg['sample_rate_hz']:g} Hz, {clock}, "
             f"scenario {self._scenario_name or 'none'}, ground truth "
             f"{'on' if self._ground_truth else 'off'}, rmw {self._rmw}")
 
@@ -529,6 +531,8 @@ class HydroRigNode(Node):
             if self.context.ok() and not stop.is_set():
                 self._thread_error = exc
                 self.get_logger().error(f"tick thread stopped: {_one_line(exc)}")
+                if self.on_fatal is not None:
+                    self.on_fatal(exc)
 
     def _set_realtime_priority(self, priority: int) -> None:
         """SCHED_FIFO for the tick thread only (Linux; needs CAP_SYS_NICE or an rtprio limit)."""
@@ -676,32 +680,37 @@ def _override_repr(node: Node, name: str) -> str:
     return f"{given.type_.name.lower()} {given.value!r}"
 
 
+def _fail(exc: BaseException, code: int = 2) -> int:
+    """One-line error on stderr (no traceback), exit code."""
+    text = _one_line(exc)
+    if type(exc).__name__ == "UnknownROSArgsError":
+        text = f"unknown ROS arguments {text}"
+    print(f"hydro_rig_node: error: {text}", file=sys.stderr)
+    return code
+
+
 def main(args=None) -> int:
     """``hydro_rig_node [--ros-args ...]``: run the rig until Ctrl-C / SIGTERM."""
     try:
         rclpy.init(args=args)
     except Exception as exc:  # malformed --ros-args
-        text = _one_line(exc)
-        if type(exc).__name__ == "UnknownROSArgsError":
-            text = f"unknown ROS arguments {text}"
-        print(f"hydro_rig_node: error: {text}", file=sys.stderr)
-        return 2
+        return _fail(exc)
     node = None
     try:
         node = HydroRigNode()
+        node.on_fatal = lambda exc: rclpy.try_shutdown()
         node.start()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        executor.spin()
-    except ParameterError as exc:
-        print(f"hydro_rig_node: error: {_one_line(exc)}", file=sys.stderr)
-        return 2
+        rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except ParameterError as exc:   # bad parameter at start-up
+        return _fail(exc)
     finally:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+    if node is not None and node._thread_error is not None:   # the tick loop died
+        return _fail(node._thread_error, 1)
     return 0
 
 
