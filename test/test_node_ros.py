@@ -246,7 +246,7 @@ def test_publish_clock_sim_time_from_zero_and_real_time_factor(h):
     h.spin_until(lambda: ns_from_stamp(clock[-1].clock) == node.stamp_ns(node.tick_count),
                  5.0, "the last /clock")
     ticks = [ns_from_stamp(c.clock) for c in clock]
-    assert ticks[0] < 1_000_000_000 and ticks[0] % PERIOD == 0          # sim time starts at 0
+    assert ticks[0] == 0                                                # sim time starts at 0
     assert all(b > a and (b - a) % PERIOD == 0 for a, b in zip(ticks, ticks[1:]))
     assert 2.0 < (k1 - k0) * PERIOD / 1e9 / (wall1 - wall0) < 3.6       # ~3x real time
     stamps = _stamps(p_a)

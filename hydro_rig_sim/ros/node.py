@@ -504,6 +504,8 @@ class HydroRigNode(Node):
                 pending = self._encode(k0 + 1, pending[2])
             self._diag_last = (t0, k0)
             self._status_last_ns = t0
+            if self._clock_pub is not None:   # sim time at start (0 on a fresh node)
+                self._clock_pub.publish(Clock(clock=_time(self.stamp_ns(k0))))
             while not stop.is_set():
                 k = pending[0]
                 if scale == 1.0:
@@ -667,6 +669,11 @@ def _cdr_matches_rmw() -> bool:
         return serialize_message(clock) == clock_serialized(stamp)
     except Exception:  # noqa: B902 - any failure: use the generic path
         return False
+
+
+def _time(stamp_ns: int) -> Time:
+    sec, nanosec = divmod(stamp_ns, _NS)
+    return Time(sec=sec, nanosec=nanosec)
 
 
 def _one_line(exc: BaseException) -> str:
