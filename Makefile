@@ -20,8 +20,8 @@ PIP_VERSION := 26.3
 REQ_STAMP := $(VENV)/.requirements-installed
 STAMP := $(VENV)/.hydro_rig_sim-installed
 
-# The main job. The lead will switch this to the ROS node (one-line change).
-RUN_CMD ?= hydro_rig simulate --scenario paper
+# The main job: the rig node playing the paper scenario in real time, one status line a second.
+RUN_CMD ?= hydro_rig_node --ros-args -p scenario:=paper -p status_period:=1.0
 PYTEST_ARGS ?= -q --durations=10
 TESTS ?= test/
 

@@ -81,6 +81,13 @@ class RigEmulator:
         return reason
 
     @property
+    def command_sources(self) -> dict:
+        """Per input: 'scenario' (played profile), 'topic' (a command arrived) or 'default'."""
+        return {name: "scenario" if self._from_scenario[name]
+                else "topic" if self.last_command_time_s[name] is not None else "default"
+                for name in INPUTS}
+
+    @property
     def prv_setpoint(self) -> float:
         return self._commands["prv"]
 

@@ -42,12 +42,12 @@ def w_step(y, contact, p_set, u_cmd, c, h, out, f, d, k1):
     rhs(y, contact, p_set, u_cmd, c, f)
     stiff_diagonal(y, contact, c, d)
     for i in range(N_STATES):
-        d[i] = 1.0 - GAMMA * h * d[i]          # diagonal of W
-        k1[i] = f[i] / d[i]
+        d[i] = 1.0 / (1.0 - GAMMA * h * d[i])  # inverse of W's diagonal
+        k1[i] = f[i] * d[i]
         out[i] = y[i] + h * k1[i]
     rhs(out, contact, p_set, u_cmd, c, f)
     for i in range(N_STATES):
-        k2 = (f[i] - 2.0 * k1[i]) / d[i]
+        k2 = (f[i] - 2.0 * k1[i]) * d[i]
         out[i] = y[i] + h * (1.5 * k1[i] + 0.5 * k2)
 
 

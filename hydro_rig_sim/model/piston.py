@@ -23,7 +23,10 @@ def friction_force(v, c4, c5, c6):
 @njit(cache=True)
 def friction_stiffness(v, c4, c5, c6, m):
     """d(dv/dt)/dv [1/s] of eq. (5): -(c4 + c5 c6 sech^2(c6 v)) / m; about -4e6 1/s near v = 0."""
-    ch = math.cosh(min(abs(c6 * v), 300.0))
+    z = abs(c6 * v)
+    if z > 40.0:                  # sech^2 < 1e-34: the tanh is saturated
+        return -c4 / m
+    ch = math.cosh(z)
     return -(c4 + c5 * c6 / (ch * ch)) / m
 
 

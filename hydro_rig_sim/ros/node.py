@@ -589,7 +589,7 @@ class HydroRigNode(Node):
                 t_cmd = emu.last_command_time_s.get(name)
                 ages[name] = "never" if t_cmd is None else f"{max(sim_t - t_cmd, 0.0):.3f}"
             prv, bdcv = emu.prv_setpoint, emu.bdcv_command
-            from_scenario = dict(getattr(emu, "_from_scenario", {}))
+            sources = emu.command_sources
             diverged = self._diverged
         s = self._last_sample
         contact = Contact(s.truth["contact"]).name if s is not None else "unknown"
@@ -622,8 +622,8 @@ class HydroRigNode(Node):
             "bdcv_command_age_s": ages["bdcv"],
             "prv_setpoint_pa": f"{prv:.1f}",
             "bdcv_command": f"{bdcv:.4f}",
-            "prv_source": "scenario" if from_scenario.get("prv") else "topic/default",
-            "bdcv_source": "scenario" if from_scenario.get("bdcv") else "topic/default",
+            "prv_source": sources["prv"],
+            "bdcv_source": sources["bdcv"],
             "scenario": self._scenario_name or "none",
             "sample_rate_hz": f"{_NS / self._period_ns:g}",
             "clock": "sim (/clock)" if self._publish_clock else "wall",
