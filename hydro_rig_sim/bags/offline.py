@@ -1,10 +1,11 @@
 """Offline bags: run the emulator tick loop as fast as the model runs and write what the live
 node would publish (same topics, types, stamps, QoS metadata) into a rosbag2 v9 MCAP bag.
 
-Messages come from ``hydro_rig_sim.ros.messages.tick_messages`` (the single TickSample -> ROS
-mapping shared with the node) and are serialized with ``rclpy.serialization.serialize_message``
-(no ``rclpy.init`` needed); the CDR alignment padding, which Fast CDR leaves uninitialized, is
-zeroed (``canonical_cdr``) so the same seed gives byte-identical bags. Bag time of every message = the sample stamp (sim time since start,
+Sample messages are the CDR bytes of ``hydro_rig_sim.ros.messages.tick_messages_serialized``,
+the very bytes the live node publishes (the same TickSample -> ROS mapping as
+``tick_messages``, zero padding, so the same seed gives byte-identical bags). The optional
+/diagnostics go through ``rclpy.serialization.serialize_message`` with the padding zeroed
+(``canonical_cdr``). Bag time of every message = the sample stamp (sim time since start,
 ``sample.stamp_ns``); ``/clock`` carries the same time, like the node with ``publish_clock``.
 """
 
@@ -81,9 +82,8 @@ def write_offline_bag(out_dir: Path | str,
     ``progress(done_ticks, total_ticks)`` is called now and then (e.g. a tqdm update).
     """
     from rclpy.serialization import serialize_message
-    from rosgraph_msgs.msg import Clock
 
-    from hydro_rig_sim.ros.messages import stamp_from_ns, tick_messages
+    from hydro_rig_sim.ros.messages import clock_serialized, tick_messages_serialized
 
     src = emulator_factory_or_scenario
     if hasattr(src, 'tick'):
@@ -135,10 +135,11 @@ def write_offline_bag(out_dir: Path | str,
             s = emu.tick()
             stamp = int(s.stamp_ns)
             if clock_conn is not None:
-                write(clock_conn[1], clock_conn[0], stamp, ser(Clock(clock=stamp_from_ns(stamp))))
-            for rel, msg in tick_messages(s, stamp, ambient_pressure, ground_truth):
+                write(clock_conn[1], clock_conn[0], stamp, clock_serialized(stamp))
+            # The very bytes the live node publishes (zero padding, so reproducible).
+            for rel, data in tick_messages_serialized(s, stamp, ambient_pressure, ground_truth):
                 name, conn = conns[rel]
-                write(conn, name, stamp, canon(msgtypes[rel], ser(msg)))
+                write(conn, name, stamp, data)
             if diag_conn is not None and diag_fn is not None and stamp >= next_diag_ns:
                 write(diag_conn[1], diag_conn[0], stamp,
                       canon(msgtypes[DIAGNOSTICS_TOPIC], ser(diag_fn(emu, s, stamp))))
