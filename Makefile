@@ -3,7 +3,7 @@
 #   make venv    create .venv if missing and install requirements.txt + this package (editable)
 #   make test    venv, then pytest test/ (prints the 10 slowest durations)
 #   make run     venv, then $(RUN_CMD)
-#   make bench   venv, then benchmarks/bench_model.py (+ benchmarks/bench_node.py if present)
+#   make bench   venv, then benchmarks/bench_model.py, bench_node.py and bench_record.py
 #   make clean   remove build/test artefacts (keeps .venv);  make distclean  also removes .venv
 #
 # Every target that may start rclpy runs through the domain allocator
@@ -79,7 +79,8 @@ run: $(STAMP)
 
 bench: $(STAMP)
 	$(DDS) bash -c 'set -e; python benchmarks/bench_model.py; \
-	  if [ -f benchmarks/bench_node.py ]; then python benchmarks/bench_node.py; fi'
+	  python benchmarks/bench_node.py; python benchmarks/bench_record.py; \
+	  python benchmarks/bench_record.py --recording-qos'
 
 clean:
 	rm -rf build install log .pytest_cache *.egg-info $(VENV)/numba_cache

@@ -10,6 +10,7 @@ conftest.py puts the session on loopback in a private ROS_DOMAIN_ID.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 import time
 
 import pytest
@@ -494,3 +495,16 @@ def test_a_dying_tick_loop_is_reported(h, monkeypatch):
     node.start()
     h.spin_until(lambda: calls, 5.0, "on_fatal")
     assert isinstance(node._thread_error, RuntimeError) and calls == [node._thread_error]
+
+
+def test_recording_parameter_file_deepens_every_sample_publisher(h):
+    """config/recording.yaml: standard qos_overrides give every sample topic depth 1000."""
+    path = Path(__file__).resolve().parents[1] / "config" / "recording.yaml"
+    node = HydroRigNode(context=h.ctx, cli_args=["--ros-args", "--params-file", str(path)])
+    h.nodes.append(node)
+    samples = [t for t in TOPICS if t.direction == "pub" and t.name.split("/")[0]
+               in ("sensors", "ground_truth")]
+    assert len(samples) == 11
+    for topic in samples:
+        qos = node._pubs[topic.name].qos_profile      # discovery does not carry the depth
+        assert qos.depth == 1000 and qos.reliability == ReliabilityPolicy.RELIABLE, topic.name
