@@ -83,9 +83,10 @@ def cmd_simulate(args) -> int:
     if args.csv:
         write_csv(result, args.csv)
     if args.plot:
-        from hydro_rig_sim.plotting import plot_pressures_and_flows
-        plot_pressures_and_flows(args.plot, [("", result.t, result.columns, "-")],
-                                 f"hydro_rig_sim: scenario '{scenario.name}'")
+        from hydro_rig_sim.plotting import SIGNALS, plot_signals
+        plot_signals(args.plot, {("ground_truth", sig): (result.t, result.columns[sig])
+                                 for sig in SIGNALS},
+                     f"hydro_rig_sim: scenario '{scenario.name}'", truth_label="")
     print(format_summary(scenario.name, result.t[-1], summary(result.t, result.columns,
                                                              result.impacts)))
     return 0

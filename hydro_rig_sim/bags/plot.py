@@ -1,8 +1,7 @@
 """``hydro_rig plot BAG_OR_CSV``: pressures [bar gauge] and flows [l/min] against time.
 
-Layout of the paper's figures: P_A and P_B in one panel (Figs. 3 and 7), Q_A and Q_B in the
-next (Fig. 4), P_PRV in the last (Fig. 6). From a bag, sensor readings (thin, light) and ground
-truth (solid) are overlaid; the bag holds absolute pressures (FluidPressure, Pa), the plot
+Loads a bag or a simulate CSV and draws it with hydro_rig_sim.plotting (the paper's layout,
+sensors and ground truth overlaid). The bag holds absolute pressures (FluidPressure, Pa), the plot
 shows gauge = absolute - ambient (101325 Pa unless the bag's custom data says otherwise), as the
 axis label states. From the simulate CSV (``t,x,v,p_a,p_b,q_a,q_b,p_prv,u_bdcv``, SI, gauge)
 the columns are plotted as they are. matplotlib with the Agg backend (no display needed).
@@ -15,15 +14,11 @@ from collections import defaultdict
 from pathlib import Path
 from typing import Sequence
 
+from hydro_rig_sim.plotting import KINDS, SIGNALS, plot_signals
+
 from .storage import BagError
 
-PA_PER_BAR = 1e5
-LMIN_PER_M3S = 60_000.0
 DEFAULT_AMBIENT = 101325.0
-SIGNALS = ('p_a', 'p_b', 'p_prv', 'q_a', 'q_b')
-KINDS = ('sensors', 'ground_truth')
-LABELS = {'p_a': 'P_A', 'p_b': 'P_B', 'p_prv': 'P_PRV', 'q_a': 'Q_A', 'q_b': 'Q_B'}
-COLOURS = {'p_a': 'C0', 'p_b': 'C3', 'p_prv': 'C2', 'q_a': 'C0', 'q_b': 'C3'}
 
 
 def _classify(topic: str) -> tuple[str, str] | None:
@@ -132,11 +127,6 @@ def plot_file(path: Path | str, out: Path | str | None = None,
               topics: Sequence[str] | None = None, *, ambient: float | None = None,
               title: str | None = None) -> Path:
     """Plot a bag directory (or its .mcap) or a simulate CSV to a PNG; returns the PNG path."""
-    import matplotlib
-
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-
     path = Path(path)
     if not path.exists():
         raise BagError(f'{path}: no such file or directory')
@@ -151,30 +141,8 @@ def plot_file(path: Path | str, out: Path | str | None = None,
     if not out.parent.resolve().is_dir():
         raise BagError(f'{out}: folder does not exist')
 
-    panels = [('pressure', ('p_a', 'p_b')), ('flow', ('q_a', 'q_b')), ('pressure', ('p_prv',))]
-    panels = [(unit, sigs) for unit, sigs in panels
-              if any((k, s) in data for k in KINDS for s in sigs)]
-    fig, axes = plt.subplots(len(panels), 1, sharex=True, figsize=(9, 2.6 * len(panels) + 0.8),
-                             squeeze=False)
     gauge = ('bar gauge' if is_csv else
              f'bar gauge = absolute − {amb:.0f} Pa')
-    for ax, (unit, sigs) in zip(axes[:, 0], panels):
-        scale = (1 / PA_PER_BAR) if unit == 'pressure' else LMIN_PER_M3S
-        for sig in sigs:
-            if ('sensors', sig) in data:
-                t, v = data[('sensors', sig)]
-                ax.plot(t, v * scale, color=COLOURS[sig], lw=0.6, alpha=0.45,
-                        label=f'{LABELS[sig]} sensor')
-            if ('ground_truth', sig) in data:
-                t, v = data[('ground_truth', sig)]
-                ax.plot(t, v * scale, color=COLOURS[sig], lw=1.1,
-                        label=f'{LABELS[sig]}' + ('' if is_csv else ' ground truth'))
-        ax.set_ylabel(f'{unit} [{gauge if unit == "pressure" else "l/min"}]', fontsize=8)
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc='upper right', fontsize=8, ncol=2)
-    axes[-1, 0].set_xlabel(tlabel)
-    axes[0, 0].set_title(title or f'hydro_rig_sim: {path.name}')
-    fig.tight_layout()
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
+    plot_signals(out, data, title or f'hydro_rig_sim: {path.name}', gauge, tlabel,
+                 '' if is_csv else ' ground truth')
     return out
