@@ -3,14 +3,14 @@ from __future__ import annotations
 
 import numpy as np
 
-
+STEADY_WINDOW = (0.7, 0.95)       # fractions of the first impact time
 FREQUENCY_WINDOW = (0.02, 1.0)   # s after the first impact
 PEAK_TO_PEAK_WINDOW = (1.0, 1.1)  # s after the first impact
 
 
 def steady_values(t, columns: dict, t_impact: float, names=("p_a", "p_b", "q_a", "q_b")) -> dict:
-    """Means over the last 30 % of the stroke before the first impact."""
-    mask = (t >= 0.7 * t_impact) & (t <= 0.95 * t_impact)
+    """Means over [0.7, 0.95] x the first impact time: the steady stroke before the impact."""
+    mask = (t >= STEADY_WINDOW[0] * t_impact) & (t <= STEADY_WINDOW[1] * t_impact)
     return {name: float(np.mean(columns[name][mask])) for name in names}
 
 
