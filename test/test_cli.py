@@ -15,6 +15,13 @@ def run(*args, cwd=None):
                           text=True, timeout=300, cwd=cwd)
 
 
+def assert_one_line_error(result, needle):
+    """Exit status 2, the message on one stderr line, no traceback."""
+    assert result.returncode == 2, result.stdout
+    assert needle in result.stderr
+    assert result.stderr.count("\n") == 1 and "Traceback" not in result.stderr
+
+
 def test_simulate_writes_csv_and_plot(tmp_path):
     out_csv, out_png = tmp_path / "out.csv", tmp_path / "out.png"
     result = run("simulate", "--scenario", "paper", "--duration", "1.5", "--rate", "500",
@@ -65,10 +72,7 @@ def test_params_reads_the_ros_parameter_file():
 def test_bad_parameter_file_is_one_line_error(tmp_path, content, needle):
     path = tmp_path / "bad.yaml"
     path.write_text(content)
-    result = run("simulate", "--params", str(path))
-    assert result.returncode == 2
-    assert needle in result.stderr
-    assert result.stderr.count("\n") == 1 and "Traceback" not in result.stderr
+    assert_one_line_error(run("simulate", "--params", str(path)), needle)
 
 
 @pytest.mark.parametrize("args, needle", [
@@ -78,9 +82,7 @@ def test_bad_parameter_file_is_one_line_error(tmp_path, content, needle):
     (["simulate", "--rate", "0"], "must be > 0"),
 ])
 def test_bad_arguments_are_one_line_errors(args, needle):
-    result = run(*args)
-    assert result.returncode == 2
-    assert needle in result.stderr and "Traceback" not in result.stderr
+    assert_one_line_error(run(*args), needle)
 
 
 @pytest.mark.parametrize("content, needle", [
@@ -94,6 +96,4 @@ def test_bad_arguments_are_one_line_errors(args, needle):
 def test_bad_scenario_file_is_one_line_error(tmp_path, content, needle):
     path = tmp_path / "scenario.yaml"
     path.write_text(content)
-    result = run("simulate", "--scenario", str(path))
-    assert result.returncode == 2, result.stdout
-    assert needle in result.stderr and "Traceback" not in result.stderr
+    assert_one_line_error(run("simulate", "--scenario", str(path)), needle)
