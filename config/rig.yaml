@@ -40,7 +40,7 @@
       lambda_B: 1655500000.0  # Darcy-Weisbach loss factor, line B incl. open BDCV, eq. (4) [s^2/m^5]; paper symbol lambda_B; source: Table I; read-only at run time
       g: 9.81  # gravitational acceleration [m/s^2]; paper symbol g; source: Table I; read-only at run time
       rho: 880.0  # oil density [kg/m^3]; paper symbol rho; source: Table I; read-only at run time
-      P_t: 0.0  # tank pressure (gauge) [Pa]; paper symbol P_t; source: Table I; read-only at run time
+      P_t: 0.0  # tank pressure (gauge), within [P_v, p_prv_max) [Pa]; paper symbol P_t; source: Table I; read-only at run time
       beta: 0.5  # restitution coefficient at the caps, eq. (7) [-]; paper symbol beta; source: Section III-D; read-only at run time
       E_max: 1800000000.0  # upper bound of the bulk modulus, eq. (3) [Pa]; paper symbol E_max; source: assumed: mineral oil, form of Jelali & Kroll (2003); read-only at run time
       P_max: 28000000.0  # reference (maximum) pressure of eq. (3) [Pa]; paper symbol P_max; source: assumed: 280 bar rating, form of Jelali & Kroll (2003); read-only at run time

@@ -27,19 +27,9 @@ PLANT_PREFIX = "plant."
 SENSOR_PREFIX = "sensors."
 INF = math.inf
 
-# ROS-side ranges of the plant parameters (descriptor FloatingPointRange, for
-# tools and a first check).  The core's RigParameters.validate() stays the
-# authority (it is stricter: e.g. "> 0" where the inclusive ROS range starts at 0,
-# and cross-field rules); fields not listed here get no ROS range.
-_PLANT_RANGES: Dict[str, Tuple[float, float]] = {
-    **{name: (0.0, INF) for name in (
-        "m", "L", "B_A", "B_B", "A_i", "l_A", "l_B", "c6", "lambda_A", "lambda_B", "g", "rho",
-        "E_max", "P_max", "alpha", "tau_prv", "tau_spool", "p_prv_max", "c4", "c5", "v_rest")},
-    "beta": (0.0, 1.0),
-    "P_v": (-101325.0, 0.0),
-    "spool_closed": (0.0, 1.0),
-    "dt": (0.0, 1.0e-4),
-}
+# ROS-side ranges of the plant parameters come from RigParameters.ranges() (descriptor
+# FloatingPointRange, inclusive ends); RigParameters.validate() stays the authority
+# (open ends such as "> 0", cross-field rules).
 _SENSOR_RANGES: Dict[str, Tuple[float, float]] = {
     "noise_sigma": (0.0, INF),
     "quantization": (0.0, INF),
@@ -112,6 +102,7 @@ def _node_specs() -> List[ParamSpec]:
 
 def _plant_specs() -> List[ParamSpec]:
     defaults = RigParameters.defaults().as_dict()
+    plant_ranges = RigParameters.ranges()
     specs = []
     for entry in RigParameters.describe():
         name, unit, description, symbol, live = entry[:5]
@@ -123,7 +114,7 @@ def _plant_specs() -> List[ParamSpec]:
             text += f"; source: {source}"
         text += "; live-changeable" if live else "; read-only at run time"
         specs.append(ParamSpec(PLANT_PREFIX + name, float(defaults[name]), text, not live,
-                               "plant", field=name, range=_PLANT_RANGES.get(name),
+                               "plant", field=name, range=plant_ranges.get(name),
                                constraints="validated by RigParameters.validate()"))
     return specs
 
