@@ -4,8 +4,10 @@
   <name>hydro_rig_sim</name>
   <version>0.1.0</version>
   <description>
-    Emulator of a hydraulic cylinder test rig (pressure relief valve, bidirectional control
-    valve, double-acting cylinder) with emulated sensors, a ROS 2 node and rosbag2 (MCAP) tools.
+    Real-time emulator of a hydraulic cylinder test rig (pressure-reducing valve, bi-directional
+    control valve, single-rod cylinder with impacts at the stroke ends) after the lumped model of
+    "Pressure-flow dynamics with semi-stable limit cycles in hydraulic cylinder circuits":
+    emulated sensors, a ROS 2 node and rosbag2 (MCAP) tools.
   </description>
   <maintainer email="maintainers@hydro-rig-sim.invalid">hydro_rig_sim maintainers</maintainer>
   <license>Apache-2.0</license>
