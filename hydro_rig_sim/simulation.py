@@ -8,7 +8,8 @@ import numpy as np
 
 from hydro_rig_sim.errors import ModelDivergedError
 from hydro_rig_sim.model import Impact, RigParameters
-from hydro_rig_sim.model.integrator import OK, SAMPLE_COLUMNS, initial_contact, run_samples
+from hydro_rig_sim.model.integrator import (EVENT_COLUMNS, OK, SAMPLE_COLUMNS, initial_contact,
+                                            run_samples)
 from hydro_rig_sim.model.plant import Coefficients
 from hydro_rig_sim.model.rig import check_state
 from hydro_rig_sim.scenarios import Scenario
@@ -42,7 +43,7 @@ def simulate(scenario: Scenario, params: RigParameters | None = None, duration: 
     coeffs = Coefficients.from_parameters(params)
     y = np.array(initial, dtype=np.float64)
     samples = np.zeros((n + 1, SAMPLE_COLUMNS))
-    events = np.zeros((MAX_IMPACTS, 4))
+    events = np.zeros((MAX_IMPACTS, EVENT_COLUMNS))
     _, n_events, status, rows = run_samples(y, initial_contact(y, coeffs), period, p_set, u_cmd,
                                             coeffs, params.dt, samples, events)
     if status != OK:

@@ -13,9 +13,10 @@ integrated explicitly (omega*dt <= 0.1 is enforced by RigParameters.validate).
 Events (eq. 7): a step that would take x out of [0, L] is located on the cubic
 Hermite interpolant of (x, v) by bisection, redone up to the impact instant,
 x is set to the cap, v+ = -beta v- is applied and the rest of the step is
-integrated. Arrivals slower than v_rest are landings and are not reported as impacts. Once the rebound speed is below v_rest while the hydraulic force
-pushes into the cap, the piston is held there (x fixed, v = 0); it is released
-at the first step end where that force no longer pushes into the cap.
+integrated. Arrivals slower than v_rest are landings, not reported as impacts.
+Once the rebound speed is below v_rest while the hydraulic force pushes into the
+cap, the piston is held there (x fixed, v = 0); it is released at the first step
+end where that force no longer pushes into the cap.
 """
 import math
 
@@ -104,57 +105,54 @@ def advance(y, contact, t, duration, p_set, u_cmd, c, dt_max, events, n_events):
     f = np.empty(N_STATES)
     d = np.empty(N_STATES)
     k1 = np.empty(N_STATES)
-    n_sub = 1
     t_step = t
-    for step in range(n_steps * STICTION_SUBSTEPS):
-        if step % STICTION_SUBSTEPS == 0:
-            n_sub = STICTION_SUBSTEPS if (contact == 0 and abs(c.c6 * y[V]) < STICTION_ZONE) else 1
-        elif n_sub == 1:
-            continue
+    for _step in range(n_steps):
+        n_sub = STICTION_SUBSTEPS if (contact == 0 and abs(c.c6 * y[V]) < STICTION_ZONE) else 1
         h = h_step / n_sub
-        remaining = h
-        for _ in range(MAX_EVENTS_PER_STEP):
-            w_step(y, contact, p_set, u_cmd, c, remaining, out, f, d, k1)
-            if not _finite(out):
-                return contact, n_events, DIVERGED
-            if contact != 0 or (0.0 <= out[X] <= c.L):
+        for _sub in range(n_sub):
+            remaining = h
+            for _ in range(MAX_EVENTS_PER_STEP):
+                w_step(y, contact, p_set, u_cmd, c, remaining, out, f, d, k1)
+                if not _finite(out):
+                    return contact, n_events, DIVERGED
+                if contact != 0 or (0.0 <= out[X] <= c.L):
+                    y[:] = out
+                    break
+                cap = 0.0 if out[X] < 0.0 else c.L
+                theta = locate_crossing(y[X], y[V], out[X], out[V], remaining, cap)
+                h_e = theta * remaining
+                w_step(y, contact, p_set, u_cmd, c, h_e, out, f, d, k1)
+                if not _finite(out):
+                    return contact, n_events, DIVERGED
+                v_before = out[V]
+                v_after = rebound_velocity(v_before, c.beta)
+                out[X] = cap
+                out[V] = v_after
+                remaining -= h_e
+                if abs(v_before) >= c.v_rest:          # slower arrivals are landings, not impacts
+                    if n_events < events.shape[0]:
+                        events[n_events, 0] = t_step + h - remaining
+                        events[n_events, 1] = cap
+                        events[n_events, 2] = v_before
+                        events[n_events, 3] = v_after
+                    n_events += 1
                 y[:] = out
-                break
-            cap = 0.0 if out[X] < 0.0 else c.L
-            theta = locate_crossing(y[X], y[V], out[X], out[V], remaining, cap)
-            h_e = theta * remaining
-            w_step(y, contact, p_set, u_cmd, c, h_e, out, f, d, k1)
-            if not _finite(out):
-                return contact, n_events, DIVERGED
-            v_before = out[V]
-            v_after = rebound_velocity(v_before, c.beta)
-            out[X] = cap
-            out[V] = v_after
-            remaining -= h_e
-            if abs(v_before) >= c.v_rest:          # slower arrivals are landings, not impacts
-                if n_events < events.shape[0]:
-                    events[n_events, 0] = t_step + h - remaining
-                    events[n_events, 1] = cap
-                    events[n_events, 2] = v_before
-                    events[n_events, 3] = v_after
-                n_events += 1
-            y[:] = out
-            hold = 1 if cap == 0.0 else 2
-            if abs(v_after) < c.v_rest and pushes_into_cap(y, hold, c):
-                contact = hold
+                hold = 1 if cap == 0.0 else 2
+                if abs(v_after) < c.v_rest and pushes_into_cap(y, hold, c):
+                    contact = hold
+                    y[V] = 0.0
+                if remaining <= 0.0:
+                    break
+            else:
+                # Zeno guard: more impacts in one step than any physical bounce makes.
+                contact = 1 if y[X] < 0.5 * c.L else 2
                 y[V] = 0.0
-            if remaining <= 0.0:
-                break
-        else:
-            # Zeno guard: more impacts in one step than any physical bounce makes.
-            contact = 1 if y[X] < 0.5 * c.L else 2
-            y[V] = 0.0
-        t_step += h
-        if contact != 0 and not pushes_into_cap(y, contact, c):
-            contact = 0
-        if not ports_open(y[S], c):
-            y[QA] = 0.0
-            y[QB] = 0.0
+            t_step += h
+            if contact != 0 and not pushes_into_cap(y, contact, c):
+                contact = 0
+            if not ports_open(y[S], c):
+                y[QA] = 0.0
+                y[QB] = 0.0
     return contact, n_events, OK
 
 

@@ -6,7 +6,7 @@ from typing import NamedTuple
 import numpy as np
 
 from hydro_rig_sim.errors import ModelDivergedError, ParameterError
-from hydro_rig_sim.model.integrator import OK, advance, initial_contact
+from hydro_rig_sim.model.integrator import EVENT_COLUMNS, OK, advance, initial_contact
 from hydro_rig_sim.model.parameters import GEOMETRY_FIELDS, RigParameters
 from hydro_rig_sim.model.plant import PA, PB, Coefficients, Contact, net_force
 
@@ -61,7 +61,7 @@ class Rig:
     def __init__(self, params: RigParameters, initial: RigState | None = None):
         self._params = params
         self._coeffs = Coefficients.from_parameters(params)
-        self._events = np.zeros((EVENT_BUFFER, 4))
+        self._events = np.zeros((EVENT_BUFFER, EVENT_COLUMNS))
         self.reset(initial)
 
     @property
@@ -89,14 +89,17 @@ class Rig:
         """Integrate over duration [s] with the PRV setpoint [Pa] and BDCV command [-] held."""
         if not duration > 0.0:
             raise ValueError(f"duration: must be > 0 (got {duration})")
+        before = self._y.copy()
         contact, n_events, status = advance(
             self._y, self._contact, self.t, float(duration), float(prv_setpoint),
             float(bdcv_command), self._coeffs, self._params.dt, self._events, 0)
+        if status != OK:
+            self._y[:] = before         # state, contact and time stay as before the call
+            raise ModelDivergedError(
+                f"model state became non-finite in ({self.t:.6f}, {self.t + duration:.6f}] s "
+                f"(commands {prv_setpoint!r} Pa, {bdcv_command!r}); state kept at t={self.t:.6f} s")
         self._contact = int(contact)
         self.impacts.extend(Impact(*row) for row in self._events[:min(n_events, EVENT_BUFFER)])
-        if status != OK:
-            raise ModelDivergedError(
-                f"model state became non-finite near t={self.t:.6f} s; last finite state kept")
         self.t += duration
 
     @property
