@@ -115,9 +115,9 @@ class RigEmulator:
     def tick(self) -> TickSample:
         t0 = self.t
         if self._from_scenario["prv"]:
-            self._commands["prv"] = float(self.scenario.prv_setpoint(t0))
+            self._commands["prv"] = self.scenario.prv_setpoint.at(t0)
         if self._from_scenario["bdcv"]:
-            self._commands["bdcv"] = float(self.scenario.bdcv_command(t0))
+            self._commands["bdcv"] = self.scenario.bdcv_command.at(t0)
         self.rig.advance(self.period, self._commands["prv"], self._commands["bdcv"])
         self.index += 1
         s = self.rig.state

@@ -8,6 +8,7 @@ the BDCV command in [-1, 1].
 from __future__ import annotations
 
 import math
+from bisect import bisect_right
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -28,13 +29,24 @@ class Profile:
     interpolation: str = "step"
 
     def __call__(self, t):
-        """Value(s) at time(s) t [s]."""
-        times = np.asarray(self.times)
-        values = np.asarray(self.values)
-        if self.interpolation == "linear":
-            return np.interp(t, times, values)
-        index = np.searchsorted(times, t, side="right") - 1
-        return values[np.clip(index, 0, len(values) - 1)]
+        """Value at time t [s] (a float), or an array of values for an array of times.
+
+        One scalar rule serves both, so the node's tick-by-tick commands and the batch
+        simulation's sampled ones are identical to the bit.
+        """
+        if np.ndim(t) == 0:
+            return self.at(float(t))
+        return np.array([self.at(float(x)) for x in np.ravel(t)]).reshape(np.shape(t))
+
+    def at(self, t: float) -> float:
+        times, values = self.times, self.values
+        i = bisect_right(times, t) - 1
+        if i < 0:
+            return values[0]
+        if self.interpolation == "step" or i == len(times) - 1:
+            return values[i]
+        fraction = (t - times[i]) / (times[i + 1] - times[i])
+        return values[i] + fraction * (values[i + 1] - values[i])
 
 
 @dataclass(frozen=True)
