@@ -56,6 +56,8 @@ def main(argv=None) -> int:
     ap.add_argument("--duration", type=float, default=30.0, help="measurement window [s]")
     ap.add_argument("--warmup", type=float, default=3.0, help="discarded start [s]")
     ap.add_argument("--runs", type=int, default=1, help="repeat and print each run + median")
+    ap.add_argument("--params-file", action="append", default=[],
+                    help="extra ROS parameter file for the node, e.g. config/recording.yaml")
     ap.add_argument("--node-arg", action="append", default=[],
                     help="extra '-p name:=value' for the node (repeatable)")
     args = ap.parse_args(argv)
@@ -80,6 +82,8 @@ def run_once(args) -> dict:
                 "-p", "sample_rate_hz:=1000.0"]
     for extra in args.node_arg:
         node_cmd += ["-p", extra]
+    for path in args.params_file:
+        node_cmd += ["--params-file", path]
     proc = subprocess.Popen(node_cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
 
     ctx = rclpy.Context()
