@@ -1,0 +1,28 @@
+"""Constants shared by the core, the ROS shell and the bag tools: each defined once here."""
+
+#: Standard atmosphere [Pa]: the default ambient pressure added to gauge pressures on
+#: absolute-pressure interfaces (sensor_msgs/FluidPressure), and the reference of free air.
+ATMOSPHERIC_PRESSURE = 101325.0
+
+#: The two command inputs, in the order commands -> valves.
+INPUTS = ('prv', 'bdcv')
+
+#: Lower end of the PRV setpoint range [Pa gauge]; the upper end is RigParameters.p_prv_max.
+PRV_SETPOINT_MIN = 0.0
+
+#: BDCV spool command range [-]: +1 supply->A, B->tank; 0 closed; -1 reversed.
+BDCV_COMMAND_RANGE = (-1.0, 1.0)
+
+#: Emulated sensors: pressure transmitters then flow meters.
+PRESSURE_SENSORS = ('p_a', 'p_b', 'p_prv')
+FLOW_SENSORS = ('q_a', 'q_b')
+SENSOR_NAMES = PRESSURE_SENSORS + FLOW_SENSORS
+
+
+def command_limits(name: str, p_prv_max: float) -> tuple:
+    """(low, high) of command input ``name`` ('prv' [Pa gauge] or 'bdcv' [-])."""
+    if name == 'prv':
+        return (PRV_SETPOINT_MIN, p_prv_max)
+    if name == 'bdcv':
+        return BDCV_COMMAND_RANGE
+    raise KeyError(f'unknown command input {name!r} (known: {", ".join(INPUTS)})')
