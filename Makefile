@@ -4,6 +4,7 @@
 #   make test    venv, then pytest test/ (prints the 10 slowest durations)
 #   make run     venv, then $(RUN_CMD)
 #   make bench   venv, then benchmarks/bench_model.py, bench_node.py and bench_record.py
+#   make soak    venv, then benchmarks/soak.py: node + recorder for SOAK_S seconds (default 1 h)
 #   make clean   remove build/test artefacts (keeps .venv);  make distclean  also removes .venv
 #
 # Every target that may start rclpy runs through the domain allocator
@@ -34,7 +35,7 @@ export VIRTUAL_ENV := $(CURDIR)/$(VENV)
 # Run the file directly (not -m) so a half-written package __init__ cannot break the wrapper.
 DDS := $(PY) hydro_rig_sim/testing/isolated_dds.py --
 
-.PHONY: venv test run bench clean distclean
+.PHONY: venv test run bench soak clean distclean
 
 venv: $(STAMP)
 
@@ -81,6 +82,10 @@ bench: $(STAMP)
 	$(DDS) bash -c 'set -e; python benchmarks/bench_model.py; \
 	  python benchmarks/bench_node.py; python benchmarks/bench_record.py; \
 	  python benchmarks/bench_record.py --recording-qos'
+
+SOAK_S ?= 3600
+soak: $(STAMP)
+	$(DDS) python benchmarks/soak.py --duration $(SOAK_S)
 
 clean:
 	rm -rf build install log .pytest_cache *.egg-info $(VENV)/numba_cache

@@ -19,13 +19,11 @@ import tempfile
 import time
 from pathlib import Path
 
-from rosbags.rosbag2 import Reader
-from rosbags.typesys import Stores, get_typestore
-
+from hydro_rig_sim.bags.continuity import bag_continuity, format_continuity
 from hydro_rig_sim.bags.recorder import Recorder
+from hydro_rig_sim.ros.topics import SAMPLE_HISTORY_DEPTH
 
 PERIOD_NS = 1_000_000
-STAMPED = ("sensor_msgs/msg/FluidPressure", "sensor_msgs/msg/JointState")
 RECORDING_QOS = Path(__file__).resolve().parents[1] / "config" / "recording.yaml"
 
 
@@ -33,9 +31,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=60.0, help="recording length [s]")
     parser.add_argument("--recording-qos", action="store_true",
-                        help="start the node with config/recording.yaml (publisher depth 1000)")
+                        help="start the node with config/recording.yaml (publisher depth 5000)")
     args = parser.parse_args()
-    store = get_typestore(Stores.ROS2_JAZZY)
     overrides = ["--params-file", str(RECORDING_QOS)] if args.recording_qos else []
     node = subprocess.Popen([sys.executable, "-m", "hydro_rig_sim.ros.node", "--ros-args",
                              "-p", "scenario:=paper", *overrides], stdout=subprocess.DEVNULL,
@@ -48,29 +45,9 @@ def main() -> None:
             cpu1, wall1 = resource.getrusage(resource.RUSAGE_SELF), time.monotonic()
             cpu = (cpu1.ru_utime + cpu1.ru_stime - cpu0.ru_utime - cpu0.ru_stime) / (wall1 - wall0)
             print(f"# bench_record  {datetime.date.today()}  1 kHz, paper scenario, all topics, "
-                  f"{args.duration:g} s, publisher depth {1000 if args.recording_qos else 10}, recorder CPU {100 * cpu:.0f} % of one core, "
+                  f"{args.duration:g} s, publisher depth {5000 if args.recording_qos else SAMPLE_HISTORY_DEPTH}, recorder CPU {100 * cpu:.0f} % of one core, "
                   f"{result.bytes / 1e6:.1f} MB")
-            print(f"{'topic':28} {'messages':>9} {'gaps':>5} {'duplicates':>10}")
-            with Reader(out) as reader:
-                stamps = {c.topic: [] for c in reader.connections}
-                types = {c.topic: c.msgtype for c in reader.connections}
-                for conn, _, raw in reader.messages():
-                    if conn.msgtype in STAMPED:
-                        h = store.deserialize_cdr(raw, conn.msgtype).header.stamp
-                        stamps[conn.topic].append(h.sec * 10**9 + h.nanosec)
-                    else:
-                        stamps[conn.topic].append(None)
-            for topic in sorted(stamps):
-                s = stamps[topic]
-                if types[topic] in STAMPED:
-                    steps = [b - a for a, b in zip(s, s[1:])]
-                    gaps = sum(d > PERIOD_NS for d in steps)
-                    dups = sum(d <= 0 for d in steps)
-                    where = [f"{(a - s[0]) / 1e9:.3f}s+{(b - a) // PERIOD_NS - 1}"
-                             for a, b in zip(s, s[1:]) if b - a > PERIOD_NS][:4]
-                    print(f"{topic:28} {len(s):9d} {gaps:5d} {dups:10d}  {' '.join(where)}")
-                else:
-                    print(f"{topic:28} {len(s):9d} {'-':>5} {'-':>10}")
+            print(format_continuity(bag_continuity(out, PERIOD_NS)))
     finally:
         node.send_signal(signal.SIGINT)
         node.wait(10)

@@ -1,20 +1,20 @@
-# Publisher history for loss-free recording (hydro_rig record, ros2 bag record).
+# Deeper publisher history for long recordings on busy machines (optional).
 #   hydro_rig_node --ros-args --params-file config/rig.yaml --params-file config/recording.yaml
-# The node's publishers default to reliable, keep last 10 (issue 3). When the node or the
-# recorder stalls for more than 10 ticks (10 ms at 1 kHz; such stalls happen on shared VMs),
-# a keep-last-10 writer overwrites samples before the reader has them. A deeper history
-# (1000 samples = 1 s at 1 kHz) rides such stalls out; memory cost about 100 kB per topic.
+# The node's sample publishers already default to reliable, keep last 1000 (1 s at 1 kHz),
+# which rides out reader or node stalls of up to about a second without loss, so
+# `hydro_rig record` needs no extra file. This file deepens the history to 5000 samples
+# (5 s at 1 kHz) for machines that stall longer; memory cost about 0.5 MB per topic.
 /**:
   ros__parameters:
     qos_overrides:
-      /sensors/p_a: {publisher: {depth: 1000}}
-      /sensors/p_b: {publisher: {depth: 1000}}
-      /sensors/p_prv: {publisher: {depth: 1000}}
-      /sensors/q_a: {publisher: {depth: 1000}}
-      /sensors/q_b: {publisher: {depth: 1000}}
-      /ground_truth/p_a: {publisher: {depth: 1000}}
-      /ground_truth/p_b: {publisher: {depth: 1000}}
-      /ground_truth/p_prv: {publisher: {depth: 1000}}
-      /ground_truth/q_a: {publisher: {depth: 1000}}
-      /ground_truth/q_b: {publisher: {depth: 1000}}
-      /ground_truth/piston: {publisher: {depth: 1000}}
+      /sensors/p_a: {publisher: {depth: 5000}}
+      /sensors/p_b: {publisher: {depth: 5000}}
+      /sensors/p_prv: {publisher: {depth: 5000}}
+      /sensors/q_a: {publisher: {depth: 5000}}
+      /sensors/q_b: {publisher: {depth: 5000}}
+      /ground_truth/p_a: {publisher: {depth: 5000}}
+      /ground_truth/p_b: {publisher: {depth: 5000}}
+      /ground_truth/p_prv: {publisher: {depth: 5000}}
+      /ground_truth/q_a: {publisher: {depth: 5000}}
+      /ground_truth/q_b: {publisher: {depth: 5000}}
+      /ground_truth/piston: {publisher: {depth: 5000}}

@@ -36,6 +36,11 @@ class QoSSpec:
 
 
 RELIABLE_10 = QoSSpec("reliable", "keep_last", 10, "volatile")
+#: Publisher QoS of every per-tick sample topic: reliable with a history of 1000 samples
+#: (1 s at 1 kHz), so a reliable reader stalled for up to about a second still gets every
+#: sample resent (with keep-last 10 a 150 ms reader stall lost ~2 % of the samples).
+SAMPLE_HISTORY_DEPTH = 1000
+RELIABLE_SAMPLES = QoSSpec("reliable", "keep_last", SAMPLE_HISTORY_DEPTH, "volatile")
 BEST_EFFORT_10 = QoSSpec("best_effort", "keep_last", 10, "volatile")
 
 
@@ -58,31 +63,31 @@ TOPICS: Tuple[TopicSpec, ...] = (
        "PRV set-point, Pa gauge (P_PRV demand); NaN/inf rejected, out of range clamped", "command"),
     _t("bdcv/command", FLOAT64, "sub", BEST_EFFORT_10,
        "BDCV spool command, -1..1 (+1: supply->A, B->tank; -1: supply->B, A->tank; 0: closed)", "command"),
-    _t("sensors/p_a", FLUID_PRESSURE, "pub", RELIABLE_10,
+    _t("sensors/p_a", FLUID_PRESSURE, "pub", RELIABLE_SAMPLES,
        "measured chamber A pressure, absolute Pa (gauge + ambient_pressure), variance Pa^2", "sensor"),
-    _t("sensors/p_b", FLUID_PRESSURE, "pub", RELIABLE_10,
+    _t("sensors/p_b", FLUID_PRESSURE, "pub", RELIABLE_SAMPLES,
        "measured chamber B pressure, absolute Pa, variance Pa^2", "sensor"),
-    _t("sensors/p_prv", FLUID_PRESSURE, "pub", RELIABLE_10,
+    _t("sensors/p_prv", FLUID_PRESSURE, "pub", RELIABLE_SAMPLES,
        "measured PRV outlet pressure, absolute Pa, variance Pa^2", "sensor"),
-    _t("sensors/q_a", FLOAT64, "pub", RELIABLE_10,
+    _t("sensors/q_a", FLOAT64, "pub", RELIABLE_SAMPLES,
        "measured flow Q_A at port A, m^3/s (paper sign: + from supply into chamber A)", "sensor"),
-    _t("sensors/q_b", FLOAT64, "pub", RELIABLE_10,
+    _t("sensors/q_b", FLOAT64, "pub", RELIABLE_SAMPLES,
        "measured flow Q_B at port B, m^3/s (paper sign: + from chamber B to tank)", "sensor"),
-    _t("ground_truth/p_a", FLUID_PRESSURE, "pub", RELIABLE_10,
+    _t("ground_truth/p_a", FLUID_PRESSURE, "pub", RELIABLE_SAMPLES,
        "true chamber A pressure, absolute Pa, variance 0", "ground_truth"),
-    _t("ground_truth/p_b", FLUID_PRESSURE, "pub", RELIABLE_10,
+    _t("ground_truth/p_b", FLUID_PRESSURE, "pub", RELIABLE_SAMPLES,
        "true chamber B pressure, absolute Pa, variance 0", "ground_truth"),
-    _t("ground_truth/p_prv", FLUID_PRESSURE, "pub", RELIABLE_10,
+    _t("ground_truth/p_prv", FLUID_PRESSURE, "pub", RELIABLE_SAMPLES,
        "true PRV outlet pressure, absolute Pa, variance 0", "ground_truth"),
-    _t("ground_truth/q_a", FLOAT64, "pub", RELIABLE_10,
+    _t("ground_truth/q_a", FLOAT64, "pub", RELIABLE_SAMPLES,
        "true flow Q_A, m^3/s (paper sign)", "ground_truth"),
-    _t("ground_truth/q_b", FLOAT64, "pub", RELIABLE_10,
+    _t("ground_truth/q_b", FLOAT64, "pub", RELIABLE_SAMPLES,
        "true flow Q_B, m^3/s (paper sign)", "ground_truth"),
-    _t("ground_truth/piston", JOINT_STATE, "pub", RELIABLE_10,
+    _t("ground_truth/piston", JOINT_STATE, "pub", RELIABLE_SAMPLES,
        "name [piston]: position x (m), velocity v (m/s), effort net hydraulic force (N)", "ground_truth"),
     _t("/diagnostics", DIAGNOSTIC_ARRAY, "pub", RELIABLE_10,
        "1 Hz status: real-time factor, missed ticks, contact, command ages, RMW", "diagnostics"),
-    _t("/clock", CLOCK, "pub", RELIABLE_10,
+    _t("/clock", CLOCK, "pub", RELIABLE_SAMPLES,
        "simulation time (only when publish_clock is true)", "clock"),
 )
 
