@@ -15,7 +15,7 @@ import time
 
 import pytest
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
@@ -71,7 +71,7 @@ class Harness:
     def wait_matched(self, node, topics, timeout=10.0):
         """Wait until the probe's subscriptions are matched to the node's publishers."""
         def ok():
-            return all(node._pubs[t].get_subscription_count() > 0 for t in topics)
+            return all(node.publisher(t).get_subscription_count() > 0 for t in topics)
         self.spin_until(ok, timeout, f"subscriptions on {topics}")
 
     def step(self, node, n, topic, batch=10):
@@ -168,7 +168,7 @@ def test_ground_truth_off_clock_on_and_qos_override(h):
     assert pubs()["/clock"] == ["rosgraph_msgs/msg/Clock"]
     (info,) = h.probe.get_publishers_info_by_topic("/sensors/p_a")
     assert info.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
-    assert node._pubs["sensors/p_a"].qos_profile.depth == 50
+    assert node.publisher("sensors/p_a").qos_profile.depth == 50
 
 
 def test_namespace_remap_gives_a_second_rig(h):
@@ -259,16 +259,24 @@ def test_diagnostics_from_the_running_node(h):
     node.start()
     h.spin_until(lambda: len(diags) >= 2, 6.0, "two /diagnostics messages")
     node.stop()
-    (status,) = diags[-1].status
-    values = {kv.key: kv.value for kv in status.values}
-    assert status.name == "/hydro_rig: emulator" and status.hardware_id == "hydro_rig_sim"
-    assert 0.8 < float(values["real_time_factor"]) < 1.2
-    assert int(values["ticks_missed"]) >= 0 and int(values["ticks"]) >= 1000
-    assert values["contact"] in ("FREE", "CAP_0", "CAP_L")
-    assert values["prv_command_age_s"] == "never" and values["bdcv_command_age_s"] == "never"
-    assert values["rmw"] == rclpy.get_rmw_implementation_identifier()
-    assert values["scenario"] == "paper" and values["prv_source"] == "scenario"
-    assert float(values["lag_p99_us_total"]) >= 0.0
+    statuses = {st.name: st for st in diags[-1].status}
+    assert list(statuses) == ["/hydro_rig: emulator", "/hydro_rig: commands",
+                              "/hydro_rig: timing"]      # diagnostic_updater: '<node>: <task>'
+    assert all(st.hardware_id == "hydro_rig_sim" for st in statuses.values())
+    emu = {kv.key: kv.value for kv in statuses["/hydro_rig: emulator"].values}
+    cmd = {kv.key: kv.value for kv in statuses["/hydro_rig: commands"].values}
+    timing = {kv.key: kv.value for kv in statuses["/hydro_rig: timing"].values}
+    assert statuses["/hydro_rig: emulator"].level == DiagnosticStatus.OK
+    ticks = int(emu["ticks"])
+    assert ticks >= 1 and float(emu["emulator_time_s"]) == pytest.approx(ticks * 1e-3)
+    assert emu["contact"] in ("FREE", "CAP_0", "CAP_L") and emu["scenario"] == "paper"
+    assert emu["rmw"] == rclpy.get_rmw_implementation_identifier()
+    assert cmd["prv_command_age_s"] == "never" and cmd["bdcv_command_age_s"] == "never"
+    assert cmd["prv_source"] == "scenario" and cmd["bdcv_source"] == "scenario"
+    assert statuses["/hydro_rig: commands"].level == DiagnosticStatus.OK
+    assert 0 < int(timing["lag_samples_total"]) <= node.lag_stats.count
+    assert int(timing["ticks_missed"]) <= int(timing["lag_samples_total"])
+    assert timing["real_time_factor_target"] == "1"
 
 
 # ------------------------------------------------------------------ commands
@@ -325,7 +333,7 @@ def test_non_finite_commands_are_ignored(h, bad):
         if with_bad:
             for _ in range(5):
                 pub.publish(Float64(data=bad))
-            h.spin_until(lambda: node._command_log.get("bdcv", (0, 0))[1] >= 4, what="5 NaNs")
+            h.spin_until(lambda: node.command_counts["bdcv"]["refused"] >= 5, what="5 NaNs")
             assert node.emulator.bdcv_command == 0.5           # last valid command in force
         h.step(node, 100, topic)
         runs.append([(m.position[0], m.velocity[0], m.effort[0]) for m in box])
@@ -336,7 +344,7 @@ def test_non_finite_commands_are_ignored(h, bad):
 def test_out_of_range_command_is_clamped(h):
     node = h.rig()
     pub = h.probe.create_publisher(Float64, "bdcv/command", RELIABLE)
-    _publish_until(h, pub, 7.0, lambda: node._command_log.get("bdcv") is not None, "clamp")
+    _publish_until(h, pub, 7.0, lambda: node.command_counts["bdcv"]["clamped"] > 0, "clamp")
     assert node.emulator.bdcv_command == 1.0
 
 
@@ -429,7 +437,7 @@ def test_run_time_parameter_changes(h):
     assert r.successful
     h.step(node, 1, "/sensors/p_a")
     assert p_a[-1].variance == 0.0
-    truth = node._last_sample.truth["p_a"]
+    truth = node.last_sample.truth["p_a"]
     assert p_a[-1].fluid_pressure == pytest.approx(truth + 100000.0, abs=100.0)  # ADC step only
 
 
@@ -472,7 +480,7 @@ def test_ground_truth_can_be_switched_live(h):
     truth = h.listen("/ground_truth/p_a", FluidPressure)
     h.wait_matched(node, ["sensors/p_a"])
     h.step(node, 5, "/sensors/p_a")
-    assert "ground_truth/p_a" not in node._pubs and not truth
+    assert "ground_truth/p_a" not in node.publisher_topics and not truth
     (r,) = _set(h, "hydro_rig", Parameter("publish_ground_truth", value=True))
     assert r.successful
     h.wait_matched(node, ["ground_truth/p_a"])
@@ -494,7 +502,7 @@ def test_a_dying_tick_loop_is_reported(h, monkeypatch):
     monkeypatch.setattr(node.emulator, "tick", broken)
     node.start()
     h.spin_until(lambda: calls, 5.0, "on_fatal")
-    assert isinstance(node._thread_error, RuntimeError) and calls == [node._thread_error]
+    assert isinstance(node.tick_error, RuntimeError) and calls == [node.tick_error]
 
 
 def test_recording_parameter_file_deepens_every_sample_publisher(h):
@@ -506,5 +514,5 @@ def test_recording_parameter_file_deepens_every_sample_publisher(h):
                in ("sensors", "ground_truth")]
     assert len(samples) == 11
     for topic in samples:
-        qos = node._pubs[topic.name].qos_profile      # discovery does not carry the depth
+        qos = node.publisher(topic.name).qos_profile      # discovery does not carry the depth
         assert qos.depth == 1000 and qos.reliability == ReliabilityPolicy.RELIABLE, topic.name

@@ -155,41 +155,22 @@ def write_offline_bag(out_dir: Path | str,
 
 
 def _diagnostics_builder(namespace: str = '/'):
-    """A 1 Hz DiagnosticArray like the node's, from what an offline run knows.
+    """A 1 Hz DiagnosticArray like the node's, from the shared builder (ros/diagnostics.py).
 
-    The node's real-time fields (lag, missed ticks, achieved real-time factor) have no meaning
-    offline and are left out; the status says ``offline``.
+    The node's real-time task (``timing``: lag, missed ticks, achieved real-time factor)
+    has no meaning offline and is left out; the emulator status says ``offline``.
     """
-    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-
-    from hydro_rig_sim.ros.messages import stamp_from_ns
+    from hydro_rig_sim.model import Contact
+    from hydro_rig_sim.ros.diagnostics import build_array, emulator_snapshot
 
     from .topics import NODE_NAME, resolve_topic
 
     fqn = resolve_topic(NODE_NAME, namespace)
 
     def build(emu, sample, stamp_ns):
-        truth = sample.truth
-        contact = truth.get('contact')
-        src = dict(getattr(emu, '_from_scenario', {}))
-        sc = getattr(emu, 'scenario', None)
-        values = {
-            'emulator_time_s': f'{stamp_ns * 1e-9:.6f}',
-            'ticks': str(sample.index),
-            'contact': getattr(contact, 'name', str(contact)),
-            'prv_setpoint_pa': f'{emu.prv_setpoint:.1f}',
-            'bdcv_command': f'{emu.bdcv_command:.4f}',
-            'prv_source': 'scenario' if src.get('prv') else 'topic/default',
-            'bdcv_source': 'scenario' if src.get('bdcv') else 'topic/default',
-            'scenario': getattr(sc, 'name', None) or 'none',
-            'sample_rate_hz': f'{1e9 / emu.period_ns:g}',
-            'clock': 'sim (offline bag writer)',
-        }
-        status = DiagnosticStatus(level=DiagnosticStatus.OK, name=f'{fqn}: emulator',
-                                  message='offline', hardware_id='hydro_rig_sim',
-                                  values=[KeyValue(key=k, value=v) for k, v in values.items()])
-        array = DiagnosticArray(status=[status])
-        array.header.stamp = stamp_from_ns(stamp_ns)
-        return array
+        contact = Contact(sample.truth['contact']).name
+        snapshot = emulator_snapshot(emu, fqn, contact, 'sim (offline bag writer)',
+                                     message='offline')
+        return build_array(snapshot, stamp_ns)
 
     return build

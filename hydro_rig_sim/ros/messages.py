@@ -163,3 +163,33 @@ def clock_serialized(stamp_ns: int) -> bytes:
     """rosgraph_msgs/Clock CDR bytes for a stamp in ns."""
     sec, nanosec = divmod(int(stamp_ns), _NS)
     return _CLOCK.pack(_ENCAPSULATION, sec, nanosec)
+
+
+def cdr_matches_rmw() -> bool:
+    """True if tick_messages_serialized gives what the RMW's own serializer gives.
+
+    Checked once at node start-up on a probe sample (same encapsulation, same length,
+    deserializes to the same messages); otherwise the node publishes message objects.
+    """
+    from types import SimpleNamespace
+
+    from rclpy.serialization import deserialize_message, serialize_message
+    from rosgraph_msgs.msg import Clock
+
+    values = {'p_a': 1.5e6, 'p_b': -2.5e4, 'p_prv': 1.1e6, 'q_a': 1.25e-4, 'q_b': -3.5e-5,
+              'x': 0.125, 'v': -0.25, 'force': 1234.5, 'contact': 0}
+    names = PRESSURE_NAMES + FLOW_NAMES
+    probe = SimpleNamespace(index=7, stamp_ns=7_000_000, truth=values,
+                            sensors={n: values[n] for n in names},
+                            variances={n: 4.0 for n in names})
+    stamp = 1_234_567_890_123_456_789
+    try:
+        for (_, msg), (_, data) in zip(tick_messages(probe, stamp, 101325.0, True),
+                                       tick_messages_serialized(probe, stamp, 101325.0, True)):
+            ref = serialize_message(msg)
+            back = deserialize_message(data, type(msg))
+            if ref[:4] != data[:4] or len(ref) != len(data) or back != msg:
+                return False
+        return serialize_message(Clock(clock=stamp_from_ns(stamp))) == clock_serialized(stamp)
+    except Exception:  # noqa: B902 - any failure: use the generic path
+        return False

@@ -1,0 +1,146 @@
+"""
+The node's typed configuration: one immutable snapshot of every parameter (no rclpy).
+
+``NodeConfig`` is what the parameter binding (param_binding.py) hands to the node at
+start-up and after every accepted live change.  The node swaps its reference to the
+snapshot in one assignment, so the tick thread always sees a consistent set of values
+(it reads ``node.config`` once per tick and never a half-applied change).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import functools
+import types
+from typing import Any, Dict, Mapping, Optional, Tuple
+
+from hydro_rig_sim.errors import ParameterError
+from hydro_rig_sim.model import RigParameters
+from hydro_rig_sim.sensors import SensorParameters
+
+from . import params as P
+from .topics import SENSOR_NAMES
+
+NS_PER_S = 1_000_000_000
+
+
+@dataclass(frozen=True)
+class NodeConfig:
+    """Every parameter of the node, validated, as one immutable value."""
+
+    values: Mapping[str, Any]                 # ROS parameter name -> value (every spec)
+    rig: RigParameters
+    sensors: Mapping[str, SensorParameters]
+    period_ns: int = field(init=False)
+
+    def __post_init__(self):
+        """Freeze the mappings and derive the sample period."""
+        object.__setattr__(self, 'values', types.MappingProxyType(dict(self.values)))
+        object.__setattr__(self, 'sensors', types.MappingProxyType(dict(self.sensors)))
+        object.__setattr__(self, 'period_ns', P.period_ns(self.values['sample_rate_hz']))
+
+    # Node-level values by name (read-only at run time unless noted).
+    sample_rate_hz = property(lambda self: float(self.values['sample_rate_hz']))
+    ambient_pressure = property(lambda self: float(self.values['ambient_pressure']))  # live
+    seed = property(lambda self: int(self.values['seed']))
+    publish_ground_truth = property(lambda self: bool(self.values['publish_ground_truth']))  # live
+    publish_clock = property(lambda self: bool(self.values['publish_clock']))
+    real_time_factor = property(lambda self: float(self.values['real_time_factor']))
+    scenario = property(lambda self: str(self.values['scenario']))
+    prv_initial_setpoint = property(lambda self: float(self.values['prv.initial_setpoint']))
+    bdcv_initial_command = property(lambda self: float(self.values['bdcv.initial_command']))
+    realtime_priority = property(lambda self: int(self.values['realtime_priority']))
+    status_period = property(lambda self: float(self.values['status_period']))  # live
+
+    @property
+    def status_period_ns(self) -> int:
+        """Status log period in ns (0 = off)."""
+        return int(self.status_period * NS_PER_S)
+
+
+@functools.lru_cache(maxsize=None)
+def _specs() -> Dict[str, P.ParamSpec]:
+    return {s.name: s for s in P.parameter_specs()}
+
+
+def config_from_values(values: Mapping[str, Any],
+                       explicit: Tuple[str, ...] = ()) -> NodeConfig:
+    """
+    Validate a complete set of start-up values; raise ParameterError naming the culprit.
+
+    ``explicit`` lists the names the user set: their errors are reported first, so a
+    refused value is named even when the core's message names a derived quantity.
+    """
+    specs = _specs()
+    for name in explicit:          # one field at a time on the defaults: name the culprit
+        spec_ = specs[name]
+        if spec_.group == 'plant':
+            P.rig_parameters({name: values[name]})
+        elif spec_.group == 'sensor':
+            P.sensor_parameters(spec_.sensor, {spec_.field: values[name]})
+    for name in explicit + tuple(specs):
+        reason = P.check_range(specs[name], values[name])
+        if reason:
+            raise ParameterError(reason)
+    rig = P.rig_parameters({n: values[n] for n, s in specs.items() if s.group == 'plant'})
+    sensors = {}
+    for sensor in SENSOR_NAMES:
+        fields = {s.field: values[n] for n, s in specs.items() if s.sensor == sensor}
+        sensors[sensor] = P.sensor_parameters(sensor, fields)
+    config = NodeConfig(values, rig, sensors)
+    if not config.publish_clock and config.real_time_factor != 1.0:
+        raise ParameterError(
+            f'real_time_factor: must be 1.0 unless publish_clock is true '
+            f'(got {config.real_time_factor:g})')
+    if config.prv_initial_setpoint > rig.p_prv_max:
+        raise ParameterError(
+            f'prv.initial_setpoint: must be within [0, plant.p_prv_max={rig.p_prv_max:g}] Pa '
+            f'(got {config.prv_initial_setpoint:g})')
+    return config
+
+
+def updated_config(config: NodeConfig, changes: Mapping[str, Any]) -> NodeConfig:
+    """
+    Return ``config`` with live ``changes`` applied; raise ParameterError if refused.
+
+    Names that are not the node's (``use_sim_time``, ``qos_overrides.*``) are ignored:
+    rclpy handles them.
+    """
+    specs = _specs()
+    plant: Dict[str, Any] = {}
+    sensors: Dict[str, Dict[str, Any]] = {}
+    values = dict(config.values)
+    for name, value in changes.items():
+        spec = specs.get(name)
+        if spec is None:
+            continue
+        if spec.read_only:   # rclpy refuses these before calling us; belt and braces
+            raise ParameterError(f'{name}: read-only at run time')
+        reason = P.check_range(spec, value)
+        if reason:
+            raise ParameterError(reason)
+        if spec.group == 'plant':
+            plant[spec.field] = value
+        elif spec.group == 'sensor':
+            sensors.setdefault(spec.sensor, {})[spec.field] = value
+        values[name] = value
+    rig = P.rig_parameters(plant, base=config.rig) if plant else config.rig
+    new_sensors = dict(config.sensors)
+    for sensor, fields in sensors.items():
+        new_sensors[sensor] = P.sensor_parameters(sensor, fields, base=config.sensors[sensor])
+    return NodeConfig(values, rig, new_sensors)
+
+
+def changed_sensors(old: NodeConfig, new: NodeConfig) -> Dict[str, SensorParameters]:
+    """Return the sensors whose parameters differ between two snapshots."""
+    return {s: p for s, p in new.sensors.items() if old.sensors.get(s) != p}
+
+
+def default_values() -> Dict[str, Any]:
+    """Return every parameter at its default."""
+    return {s.name: s.default for s in P.parameter_specs()}
+
+
+def spec(name: str) -> Optional[P.ParamSpec]:
+    """Return the spec of a node parameter (None for rclpy's own parameters)."""
+    return _specs().get(name)

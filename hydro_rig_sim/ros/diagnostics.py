@@ -1,0 +1,185 @@
+"""
+One pure builder for the rig's /diagnostics, shared by the live node and the offline bags.
+
+``build_statuses(snapshot)`` maps a ``DiagnosticsSnapshot`` (plain figures, no ROS) to
+``diagnostic_msgs/DiagnosticStatus`` messages in the diagnostic_updater convention:
+one status per task, named ``<fully qualified node name>: <task>``, each with the
+``hardware_id`` of the emulated rig, levels used for what they mean:
+
+* ``emulator`` -- the plant: OK running; ERROR model diverged; WARN an active fault
+  (``faults``, filled by the fault hook).
+* ``commands`` -- the inputs in force, their sources and ages: WARN when commands were
+  refused (non-finite) or clamped in the window.
+* ``timing`` -- live runs only (``timing`` None offline): real-time factor, lags, missed
+  ticks: WARN missed deadlines / behind real time; STALE no tick in the window
+  (stopped, inactive, or waiting for a lockstep step); ERROR/WARN lockstep timeouts
+  (``lockstep_timeouts_window``, filled by the lockstep work).
+
+Figures that a run does not have are left out, never invented: offline bags have no
+``timing`` status, so offline and live agree on every key they share.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Dict, List, Optional, Tuple
+
+from hydro_rig_sim.constants import INPUTS
+
+HARDWARE_ID = 'hydro_rig_sim'
+OK, WARN, ERROR, STALE = 0, 1, 2, 3   # DiagnosticStatus levels (bytes in the message)
+
+
+@dataclass(frozen=True)
+class TimingFigures:
+    """Real-time figures of a live node over the last window and the whole run."""
+
+    real_time_factor: float
+    real_time_factor_target: float          # 0 = as fast as possible
+    ticks_window: int
+    ticks_missed: int
+    ticks_missed_window: int
+    lag_median_us_window: float
+    lag_p99_us_window: float
+    lag_max_us_window: float
+    lag_median_us_total: float
+    lag_p99_us_total: float
+    lag_max_us_total: float
+    lag_samples_total: int
+    scheduling: str = 'normal'
+    lockstep_timeouts_window: Optional[int] = None   # hook: the lockstep work fills these
+    lockstep_timeouts_total: Optional[int] = None
+
+
+@dataclass(frozen=True)
+class DiagnosticsSnapshot:
+    """What /diagnostics reports, as plain figures."""
+
+    node_name: str                       # fully qualified, e.g. /rig1/hydro_rig
+    sim_time_s: float                    # instant of the last published tick
+    ticks: int
+    contact: str                         # FREE | CAP_0 | CAP_L | unknown
+    prv_setpoint_pa: float
+    bdcv_command: float
+    sources: Dict[str, str]              # input -> scenario | topic | default
+    command_ages_s: Dict[str, Optional[float]]   # input -> age, None = never commanded
+    scenario: str
+    sample_rate_hz: float
+    clock: str
+    diverged: Optional[str] = None
+    faults: Tuple[str, ...] = ()         # hook: active faults (the fault work fills it)
+    commands_refused_window: int = 0
+    commands_clamped_window: int = 0
+    message: str = 'running'             # OK message of the emulator task
+    timing: Optional[TimingFigures] = None
+    extra: Dict[str, str] = field(default_factory=dict)   # more emulator key/values
+
+
+def _f(value: float, digits: int) -> str:
+    return f'{value:.{digits}f}'
+
+
+def emulator_status(s: DiagnosticsSnapshot) -> Tuple[int, str, Dict[str, str]]:
+    """Return level, message and values of the ``emulator`` task."""
+    level, message = OK, s.message
+    if s.diverged:
+        level, message = ERROR, f'model diverged: {s.diverged}'
+    elif s.faults:
+        level, message = WARN, f'fault active: {", ".join(s.faults)}'
+    values = {'emulator_time_s': _f(s.sim_time_s, 6), 'ticks': str(s.ticks),
+              'contact': s.contact, 'scenario': s.scenario or 'none',
+              'sample_rate_hz': f'{s.sample_rate_hz:g}', 'clock': s.clock,
+              'faults': ', '.join(s.faults) or 'none'}
+    values.update(s.extra)
+    return level, message, values
+
+
+def commands_status(s: DiagnosticsSnapshot) -> Tuple[int, str, Dict[str, str]]:
+    """Return level, message and values of the ``commands`` task."""
+    level, message = OK, 'commands in range'
+    if s.commands_refused_window or s.commands_clamped_window:
+        level = WARN
+        message = (f'{s.commands_refused_window} commands refused (not finite), '
+                   f'{s.commands_clamped_window} clamped in the last window')
+    values = {'prv_setpoint_pa': _f(s.prv_setpoint_pa, 1), 'bdcv_command': _f(s.bdcv_command, 4)}
+    for name in INPUTS:
+        age = s.command_ages_s.get(name)
+        values[f'{name}_source'] = s.sources.get(name, 'default')
+        values[f'{name}_command_age_s'] = 'never' if age is None else _f(max(age, 0.0), 3)
+    values['commands_refused_window'] = str(s.commands_refused_window)
+    values['commands_clamped_window'] = str(s.commands_clamped_window)
+    return level, message, values
+
+
+def timing_status(t: TimingFigures) -> Tuple[int, str, Dict[str, str]]:
+    """Return level, message and values of the ``timing`` task."""
+    target = t.real_time_factor_target
+    level, message = OK, 'on time'
+    if t.lockstep_timeouts_window:
+        level, message = ERROR, f'{t.lockstep_timeouts_window} lockstep timeouts in the window'
+    elif t.ticks_window == 0:
+        level, message = STALE, 'no tick in the last window'
+    elif t.ticks_missed_window:
+        level, message = WARN, f'{t.ticks_missed_window} ticks missed in the last window'
+    elif target > 0 and not t.real_time_factor >= 0.95 * target:
+        level, message = WARN, 'behind real time'
+    values = {
+        'real_time_factor': _f(t.real_time_factor, 4),
+        'real_time_factor_target': 'max' if target == 0 else f'{target:g}',
+        'ticks_window': str(t.ticks_window),
+        'ticks_missed': str(t.ticks_missed),
+        'ticks_missed_window': str(t.ticks_missed_window),
+        'lag_median_us_window': _f(t.lag_median_us_window, 1),
+        'lag_p99_us_window': _f(t.lag_p99_us_window, 1),
+        'lag_max_us_window': _f(t.lag_max_us_window, 1),
+        'lag_median_us_total': _f(t.lag_median_us_total, 1),
+        'lag_p99_us_total': _f(t.lag_p99_us_total, 1),
+        'lag_max_us_total': _f(t.lag_max_us_total, 1),
+        'lag_samples_total': str(t.lag_samples_total),
+        'tick_thread_scheduling': t.scheduling,
+    }
+    if t.lockstep_timeouts_total is not None:
+        values['lockstep_timeouts_total'] = str(t.lockstep_timeouts_total)
+        values['lockstep_timeouts_window'] = str(t.lockstep_timeouts_window or 0)
+    return level, message, values
+
+
+def build_statuses(snapshot: DiagnosticsSnapshot) -> List:
+    """Return the DiagnosticStatus list of one /diagnostics message (emulator task first)."""
+    from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+
+    tasks = [('emulator', emulator_status(snapshot)), ('commands', commands_status(snapshot))]
+    if snapshot.timing is not None:
+        tasks.append(('timing', timing_status(snapshot.timing)))
+    return [DiagnosticStatus(level=bytes([level]), name=f'{snapshot.node_name}: {task}',
+                             message=message, hardware_id=HARDWARE_ID,
+                             values=[KeyValue(key=k, value=v) for k, v in values.items()])
+            for task, (level, message, values) in tasks]
+
+
+def build_array(snapshot: DiagnosticsSnapshot, stamp_ns: int):
+    """Return a DiagnosticArray stamped ``stamp_ns`` with the snapshot's statuses."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from .messages import stamp_from_ns
+
+    array = DiagnosticArray(status=build_statuses(snapshot))
+    array.header.stamp = stamp_from_ns(stamp_ns)
+    return array
+
+
+def emulator_snapshot(emu, node_name: str, contact: str, clock: str, **more) -> \
+        DiagnosticsSnapshot:
+    """Return the snapshot figures an emulator gives (live and offline alike)."""
+    sim_t = emu.t
+    ages = {}
+    for name in INPUTS:
+        t_cmd = emu.last_command_time_s.get(name)
+        ages[name] = None if t_cmd is None else sim_t - t_cmd
+    scenario = getattr(emu.scenario, 'name', None) or ''
+    return DiagnosticsSnapshot(
+        node_name=node_name, sim_time_s=sim_t, ticks=emu.index, contact=contact,
+        prv_setpoint_pa=emu.prv_setpoint, bdcv_command=emu.bdcv_command,
+        sources=dict(emu.command_sources), command_ages_s=ages, scenario=scenario,
+        sample_rate_hz=1e9 / emu.period_ns, clock=clock,
+        faults=tuple(getattr(emu, 'active_faults', ()) or ()), **more)

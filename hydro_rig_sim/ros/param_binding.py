@@ -1,0 +1,111 @@
+"""
+Bind the node's parameters to rclpy with public API only, returning a NodeConfig.
+
+Start-up: the node is created with ``automatically_declare_parameters_from_overrides``,
+so every value the user gave (``-p``, ``--params-file``, ``parameter_overrides``) is
+declared by rclpy itself and readable with ``get_parameters_by_prefix('')``.  Names that
+are neither the node's (params.py) nor rclpy's own (``use_sim_time``,
+``start_type_description_service``, ``qos_overrides.*``) are refused, which catches
+misspelt names.  Each given value is type-checked (a YAML integer for a double is
+taken as that double), the auto-declared parameter is undeclared, the whole set is
+validated (config.py: ROS ranges, then the core's rules), and only then every
+parameter is declared again with its descriptor (``ignore_override=True``, the value
+already being the user's).  ``qos_overrides.*`` are undeclared too, so that rclpy
+declares them read-only when the publishers are created.
+
+Run time: ``live_update`` turns a list of rclpy Parameters into the next NodeConfig or
+a refusal reason.
+"""
+
+from __future__ import annotations
+
+import difflib
+from typing import Any, Dict, List, Optional, Tuple
+
+from hydro_rig_sim.errors import ParameterError
+
+from . import params as P
+from .config import config_from_values, NodeConfig, spec, updated_config
+
+#: Parameters rclpy declares for every node.
+RCLPY_PARAMETERS = ('use_sim_time', 'start_type_description_service')
+QOS_PREFIX = 'qos_overrides.'
+#: Node kwargs the binding relies on.
+NODE_KWARGS = {'automatically_declare_parameters_from_overrides': True}
+_TYPE_NAMES = {bool: 'bool', int: 'integer', float: 'double', str: 'string', bytes: 'byte array'}
+
+
+def type_name(value: Any) -> str:
+    """Return the ROS type name of a Python parameter value."""
+    if isinstance(value, (list, tuple)):
+        return 'array'
+    return _TYPE_NAMES.get(type(value), type(value).__name__)
+
+
+def coerce(spec_: P.ParamSpec, value: Any) -> Any:
+    """Return ``value`` as the spec's type (integer -> double allowed) or raise ParameterError."""
+    want = type(spec_.default)
+    if want is float and type(value) is int:
+        return float(value)
+    if type(value) is not want:
+        raise ParameterError(f'{spec_.name}: must be of type {spec_.type_name} '
+                             f'({type_name(value)} {value!r} given)')
+    return value
+
+
+def unknown_reason(name: str, known: List[str]) -> str:
+    """Explain an unknown parameter name, with the known names of its group or a guess."""
+    group = name.split('.')[0] + '.' if '.' in name else ''
+    if group in (P.PLANT_PREFIX, P.SENSOR_PREFIX, 'prv.', 'bdcv.'):
+        members = sorted(n[len(group):] for n in known if n.startswith(group))
+        return f'{name}: unknown parameter (known {group}*: {", ".join(members)})'
+    guess = difflib.get_close_matches(name, known, n=1)
+    hint = f'; did you mean {guess[0]}?' if guess else ''
+    return f'{name}: unknown parameter{hint}'
+
+
+def given_parameters(node) -> Dict[str, Any]:
+    """Return the user-given values of the node's own parameters; refuse unknown names."""
+    known = [s.name for s in P.parameter_specs()]
+    declared = node.get_parameters_by_prefix('')
+    for name in sorted(declared):
+        if name in RCLPY_PARAMETERS or name.startswith(QOS_PREFIX) or spec(name) is not None:
+            continue
+        raise ParameterError(unknown_reason(name, known))
+    return {n: p.value for n, p in declared.items() if spec(n) is not None}
+
+
+def declare(node) -> NodeConfig:
+    """Declare every parameter with its descriptor on ``node``; return the start-up config."""
+    given = given_parameters(node)
+    values: Dict[str, Any] = {}
+    explicit: Tuple[str, ...] = ()
+    for s in P.parameter_specs():
+        if s.name in given:
+            values[s.name] = coerce(s, given[s.name])
+            explicit += (s.name,)
+        else:
+            values[s.name] = s.default
+    config = config_from_values(values, explicit)
+    for name in list(given) + [n for n in node.get_parameters_by_prefix('')
+                               if n.startswith(QOS_PREFIX)]:
+        node.undeclare_parameter(name)
+    from rclpy.exceptions import ParameterException
+
+    for s in P.parameter_specs():
+        try:
+            node.declare_parameter(s.name, values[s.name], P.descriptor(s), ignore_override=True)
+        except (ParameterException, ValueError, TypeError) as exc:  # a range rclpy refuses
+            raise ParameterError(f'{s.name}: {" ".join(str(exc).split())}') from None
+    return config
+
+
+def live_update(config: NodeConfig, parameters) -> Tuple[Optional[NodeConfig], str]:
+    """Return (next config, '') for accepted rclpy Parameters, else (None, reason)."""
+    changes = {p.name: p.value for p in parameters if spec(p.name) is not None}
+    if not changes:
+        return config, ''
+    try:
+        return updated_config(config, changes), ''
+    except (ParameterError, ValueError, TypeError) as exc:
+        return None, ' '.join(str(exc).split())

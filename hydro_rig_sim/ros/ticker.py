@@ -1,0 +1,184 @@
+"""
+The node's tick machinery: compute, encode and publish tick k; the real-time thread.
+
+``Ticker`` owns the tick counter k (never reset), the stamps (``base + k*T``), the
+last sample, the model-divergence state and the tick thread that paces publication
+with ``pacing.run_loop``.  ``step(n)`` runs ticks synchronously instead (tests,
+lockstep).  The node hands it ``live()`` -- the current (NodeConfig, publishers)
+pair, read once per tick, so every tick uses one consistent snapshot.
+"""
+
+from __future__ import annotations
+
+import gc
+import os
+import sys
+import threading
+import time
+from typing import Any, Callable, Dict, Optional, Tuple
+
+from hydro_rig_sim.errors import ModelDivergedError
+from rosgraph_msgs.msg import Clock
+
+from .config import NodeConfig
+from .messages import clock_serialized, stamp_from_ns, tick_messages, tick_messages_serialized
+from .pacing import LagStats, Pacer, run_loop, set_timer_slack_ns
+
+#: GIL switch interval while the tick thread runs (the default 5 ms would let an
+#: executor callback delay a tick by up to 5 ms).
+SWITCH_INTERVAL_S = 1e-4
+
+
+def one_line(exc: BaseException) -> str:
+    """Return an exception's message on one line."""
+    return ' '.join(str(exc).split()) or type(exc).__name__
+
+
+class Ticker:
+    """Ticks of one emulator, published through the node's publishers."""
+
+    def __init__(self, emu, lock: threading.RLock,
+                 live: Callable[[], Tuple[NodeConfig, Dict[str, Any]]], clock_pub,
+                 fast_cdr: bool, ros_now_ns: Callable[[], int], logger,
+                 housekeeping: Callable[[int], None], on_anchor: Callable[[int, int], None],
+                 ok: Callable[[], bool]):
+        """Wire the ticker; ``ok()`` tells whether the ROS context is still up."""
+        self.emu, self.lock, self._live = emu, lock, live
+        self._clock_pub, self._fast_cdr = clock_pub, fast_cdr
+        self._ros_now_ns, self._log = ros_now_ns, logger
+        self._housekeeping, self._on_anchor, self._ok = housekeeping, on_anchor, ok
+        cfg = live()[0]
+        self.k = 0
+        self.stamp_base_ns = 0 if cfg.publish_clock else ros_now_ns()
+        self.lag = LagStats()
+        self.last_sample = None
+        self.diverged: Optional[str] = None
+        self.error: Optional[BaseException] = None
+        self.on_fatal: Optional[Callable[[BaseException], None]] = None
+        self.scheduling = 'normal'
+        self._stop = threading.Event()
+        self._thread: Optional[threading.Thread] = None
+
+    @property
+    def running(self) -> bool:
+        """Tell whether the real-time tick thread runs."""
+        return self._thread is not None
+
+    def stamp_ns(self, k: int) -> int:
+        """Return the stamp of tick k [ns]."""
+        return self.stamp_base_ns + k * self._live()[0].period_ns
+
+    # ---------------------------------------------------------------- one tick
+    def compute(self, k: int):
+        """Advance the emulator one period (tick k) and build its messages."""
+        with self.lock:
+            sample = None
+            if self.diverged is None:
+                try:
+                    sample = self.emu.tick()
+                except ModelDivergedError as exc:
+                    self.diverged = one_line(exc)
+                    self._log.error(
+                        f'{self.diverged}; no samples until the reset service is called')
+        return self.encode(k, sample)
+
+    def encode(self, k: int, sample):
+        """Build tick k's messages for ``sample`` with the current snapshot."""
+        config, pubs = self._live()
+        stamp = self.stamp_ns(k)
+        if sample is None:
+            messages = []
+        elif self._fast_cdr:
+            messages = tick_messages_serialized(sample, stamp, config.ambient_pressure,
+                                                config.publish_ground_truth)
+        else:
+            messages = tick_messages(sample, stamp, config.ambient_pressure,
+                                     config.publish_ground_truth)
+        return k, stamp, sample, [(pubs[t], m) for t, m in messages]
+
+    def publish(self, pending) -> int:
+        """Publish a built tick (/clock first); return its index."""
+        k, stamp, sample, messages = pending
+        if self._clock_pub is not None:
+            if self._fast_cdr:
+                self._clock_pub.publish(clock_serialized(stamp))
+            else:
+                self._clock_pub.publish(Clock(clock=stamp_from_ns(stamp)))
+        for pub, msg in messages:
+            pub.publish(msg)
+        self.k = k
+        if sample is not None:
+            self.last_sample = sample
+        return k
+
+    def step(self, n: int = 1) -> None:
+        """Run n ticks now, in the calling thread (only while the tick thread is not running)."""
+        if self._thread is not None:
+            raise RuntimeError('step() while the real-time loop runs')
+        for _ in range(n):
+            self.publish(self.compute(self.k + 1))
+            self._housekeeping(time.monotonic_ns())
+
+    # ------------------------------------------------------------ the thread
+    def start(self) -> None:
+        """Start the real-time tick thread (idempotent)."""
+        if self._thread is not None:
+            return
+        if sys.getswitchinterval() > SWITCH_INTERVAL_S:
+            sys.setswitchinterval(SWITCH_INTERVAL_S)
+        # A full garbage collection walks every object (rclpy, numpy, numba: ~130k,
+        # 25-30 ms) and would stall a tick; objects alive now are start-up state, so move
+        # them out of the collector's reach.  Per-tick garbage is freed by refcounting.
+        gc.collect()
+        gc.freeze()
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._run, name='hydro_rig_tick', daemon=True)
+        self._thread.start()
+
+    def stop(self, timeout: float = 5.0) -> None:
+        """Stop the tick thread and wait for it (at most ``timeout`` s)."""
+        self._stop.set()
+        thread, self._thread = self._thread, None
+        if thread is not None and thread is not threading.current_thread():
+            thread.join(timeout)
+
+    def _run(self):
+        set_timer_slack_ns(1)
+        cfg = self._live()[0]
+        rtf = cfg.real_time_factor if cfg.publish_clock else 1.0
+        pacer = Pacer(cfg.period_ns, scale=rtf or 1.0, paced=rtf != 0.0)
+        try:
+            if pacer.paced and cfg.realtime_priority > 0:
+                self._set_realtime_priority(cfg.realtime_priority)
+            k0 = self.k
+            pending = self.compute(k0 + 1)
+            # Anchor the deadlines (and the wall-clock stamps) only now, after the first
+            # tick's one-off costs; the first tick is re-stamped.
+            t0 = pacer.anchor(k0)
+            if not cfg.publish_clock:
+                self.stamp_base_ns = self._ros_now_ns() - k0 * cfg.period_ns
+                pending = self.encode(k0 + 1, pending[2])
+            self._on_anchor(t0, k0)
+            if self._clock_pub is not None:   # sim time at start (0 on a fresh node)
+                self._clock_pub.publish(Clock(clock=stamp_from_ns(self.stamp_ns(k0))))
+            run_loop(pacer, pending, self.publish, self.compute, self._housekeeping,
+                     self._stop.is_set, self.lag)
+        except BaseException as exc:  # noqa: B902 - the thread must not die silently
+            if self._ok() and not self._stop.is_set():
+                self.error = exc
+                self._log.error(f'tick thread stopped: {one_line(exc)}')
+                if self.on_fatal is not None:
+                    self.on_fatal(exc)
+
+    def _set_realtime_priority(self, priority: int) -> None:
+        """Use SCHED_FIFO for the tick thread only (Linux; needs CAP_SYS_NICE or rtprio)."""
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        except (OSError, AttributeError) as exc:
+            self._log.warning(
+                f'realtime_priority {priority}: SCHED_FIFO not permitted '
+                f'({getattr(exc, "strerror", None) or exc}); the tick thread runs with normal '
+                f'scheduling (grant it with an rtprio limit, see limits.conf(5))')
+            return
+        self.scheduling = f'SCHED_FIFO {priority}'
+        self._log.info(f'tick thread: {self.scheduling}')
