@@ -17,6 +17,8 @@ from pathlib import Path
 import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import Parameter, ParameterValue
+from rcl_interfaces.srv import SetParameters, SetParametersAtomically
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import FluidPressure
@@ -142,6 +144,43 @@ def test_lab_controller_over_dds(controller, tmp_path):
         code = rig.stop(signal.SIGINT)
     assert code == 0, rig.text()
     assert "Traceback" not in rig.text()
+
+
+def _call(c, client, request, rig):
+    c.spin_until(client.service_is_ready, 60.0, f"service {client.srv_name}", rig)
+    future = client.call_async(request)
+    c.spin_until(future.done, 20.0, f"a response from {client.srv_name}", rig)
+    return future.result()
+
+
+def test_invalid_parameter_type_code_is_refused_and_the_node_keeps_ticking(controller, tmp_path):
+    """A raw SetParameters with type code 99 (known or unknown name) used to end the node."""
+    rig = Rig(_node_cmd() + ["--ros-args", "-p", "publish_ground_truth:=false"],
+              tmp_path / "node.log")
+    c = controller
+    try:
+        box = []
+        c.node.create_subscription(FluidPressure, "sensors/p_a", box.append, RELIABLE)
+        c.spin_until(lambda: len(box) >= 5, 90.0, "samples", rig)
+        bad = [Parameter(name=name, value=ParameterValue(type=99))
+               for name in ("no_such_parameter", "plant.tau_prv")]
+        client = c.node.create_client(SetParameters, "/hydro_rig/set_parameters")
+        response = _call(c, client, SetParameters.Request(parameters=bad), rig)
+        assert [r.successful for r in response.results] == [False, False]
+        assert all("type" in r.reason for r in response.results)
+        atomic = c.node.create_client(SetParametersAtomically,
+                                      "/hydro_rig/set_parameters_atomically")
+        result = _call(c, atomic, SetParametersAtomically.Request(parameters=bad), rig).result
+        assert not result.successful and "99" in result.reason
+        # a valid value in the same request as a bad one is still applied
+        good = Parameter(name="status_period", value=ParameterValue(type=3, double_value=0.5))
+        response = _call(c, client, SetParameters.Request(parameters=[bad[0], good]), rig)
+        assert [r.successful for r in response.results] == [False, True]
+        n = len(box)
+        c.spin_until(lambda: len(box) >= n + 200, 30.0, "200 more samples", rig)
+    finally:
+        code = rig.stop(signal.SIGINT)
+    assert code == 0 and "Traceback" not in rig.text(), rig.text()
 
 
 def test_sigterm_is_a_clean_exit(controller, tmp_path):

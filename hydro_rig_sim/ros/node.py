@@ -63,7 +63,6 @@ from hydro_rig_sim.model import Contact
 from hydro_rig_sim.scenarios import load_scenario
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos_overriding_options import QoSOverridingOptions
 from std_msgs.msg import Float64
@@ -361,38 +360,10 @@ class HydroRigNode(Node):
         self._live[1][DIAGNOSTICS_TOPIC].publish(array)
 
 
-def _fail(exc: BaseException, code: int = 2) -> int:
-    """Print a one-line error on stderr (no traceback); return the exit code."""
-    text = one_line(exc)
-    if type(exc).__name__ == 'UnknownROSArgsError':
-        text = f'unknown ROS arguments {text}'
-    print(f'hydro_rig_node: error: {text}', file=sys.stderr)
-    return code
-
-
 def main(args=None) -> int:
-    """Run ``hydro_rig_node [--ros-args ...]`` until Ctrl-C / SIGTERM."""
-    try:
-        rclpy.init(args=args)
-    except Exception as exc:  # noqa: B902 - malformed --ros-args
-        return _fail(exc)
-    node = None
-    try:
-        node = HydroRigNode()
-        node.on_fatal = lambda exc: rclpy.try_shutdown()
-        node.start()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ParameterError as exc:   # bad parameter at start-up
-        return _fail(exc)
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    if node is not None and node.tick_error is not None:   # the tick loop died
-        return _fail(node.tick_error, 1)
-    return 0
+    """Run ``hydro_rig_node [--lifecycle] [--ros-args ...]`` (see app.py)."""
+    from .app import run
+    return run(args)
 
 
 if __name__ == '__main__':

@@ -1,0 +1,162 @@
+"""
+``hydro_rig_node``: command line, robust spinning and shutdown of the rig node.
+
+* Arguments: everything after ``--ros-args`` is rclpy's; of the others only
+  ``--lifecycle`` is known, anything else is a one-line error (exit 2).
+* A request no callback can survive (e.g. a SetParameters value with type code 99,
+  which makes rclpy's parameter service raise before any node callback runs) is
+  answered with a refusal by ``guard_parameter_services`` and, as a last resort,
+  caught per executor iteration by ``spin``: the node logs one line and keeps going.
+* Shutdown (SIGINT/SIGTERM, rclpy's handlers) ends spinning, then the tick thread is
+  stopped with a bounded wait (``STOP_TIMEOUT_S``): a tick running for long inside the
+  compiled model cannot hold the process (the thread is a daemon).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from typing import List, Optional, Sequence
+
+from hydro_rig_sim.errors import ParameterError
+from rcl_interfaces.msg import ParameterType, SetParametersResult
+from rcl_interfaces.srv import SetParameters, SetParametersAtomically
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.utilities import remove_ros_args
+
+from .ticker import one_line
+
+PROG = 'hydro_rig_node'
+STOP_TIMEOUT_S = 1.0
+_VALID_TYPES = frozenset(v for k, v in vars(ParameterType).items()
+                         if k.startswith('PARAMETER_') and isinstance(v, int))
+_ERROR_LOG_PERIOD_NS = 1_000_000_000
+
+
+class ArgumentError(Exception):
+    """A command-line argument the node does not know."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        raise ArgumentError(message)
+
+
+def parse_args(argv: Sequence[str]) -> argparse.Namespace:
+    """Parse the non-ROS arguments (``argv`` without the program name)."""
+    parser = _Parser(prog=PROG, add_help=False)
+    parser.add_argument('--lifecycle', action='store_true',
+                        help='run as a managed (lifecycle) node')
+    return parser.parse_args(list(remove_ros_args(['prog'] + list(argv)))[1:])
+
+
+def invalid_type_reason(param_msg) -> Optional[str]:
+    """Return why a rcl_interfaces/Parameter message cannot be a parameter, or None."""
+    code = param_msg.value.type
+    if code not in _VALID_TYPES:
+        return f'{param_msg.name}: invalid parameter type code {code}'
+    return None
+
+
+def guard_parameter_services(node) -> None:
+    """Answer SetParameters requests with invalid type codes with a refusal (public API)."""
+    for service in node.services:
+        if service.srv_type is SetParameters:
+            service.callback = _guard_set(service.callback)
+        elif service.srv_type is SetParametersAtomically:
+            service.callback = _guard_atomic(service.callback)
+
+
+def _guard_set(original):
+    def callback(request, response):
+        if not any(invalid_type_reason(p) for p in request.parameters):
+            return original(request, response)
+        for p in request.parameters:
+            reason = invalid_type_reason(p)
+            if reason:
+                response.results.append(SetParametersResult(successful=False, reason=reason))
+            else:
+                one = original(SetParameters.Request(parameters=[p]), SetParameters.Response())
+                response.results.extend(one.results)
+        return response
+    return callback
+
+
+def _guard_atomic(original):
+    def callback(request, response):
+        reasons = [r for r in map(invalid_type_reason, request.parameters) if r]
+        if not reasons:
+            return original(request, response)
+        response.result = SetParametersResult(successful=False, reason='; '.join(reasons))
+        return response
+    return callback
+
+
+def spin(executor, ok, logger) -> None:
+    """Spin until ``ok()`` is false; a callback's exception is logged and spinning goes on."""
+    last_log = None
+    suppressed = 0
+    while ok():
+        try:
+            executor.spin_once(timeout_sec=0.1)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            raise
+        except Exception as exc:  # noqa: B902 - one bad request must not end the rig
+            now = time.monotonic_ns()
+            if last_log is None or now - last_log >= _ERROR_LOG_PERIOD_NS:
+                more = f' ({suppressed} more since the last report)' if suppressed else ''
+                logger.error(f'request failed and was dropped: {one_line(exc)}{more}')
+                last_log, suppressed = now, 0
+            else:
+                suppressed += 1
+
+
+def fail(exc: BaseException, code: int = 2) -> int:
+    """Print a one-line error on stderr (no traceback); return the exit code."""
+    text = one_line(exc)
+    if type(exc).__name__ == 'UnknownROSArgsError':
+        text = f'unknown ROS arguments {text}'
+    print(f'{PROG}: error: {text}', file=sys.stderr)
+    return code
+
+
+def run(args: Optional[List[str]] = None) -> int:
+    """Run ``hydro_rig_node [--lifecycle] [--ros-args ...]`` until Ctrl-C / SIGTERM."""
+    argv = sys.argv[1:] if args is None else list(args)
+    try:
+        options = parse_args(argv)
+    except ArgumentError as exc:
+        return fail(exc)
+    try:
+        rclpy.init(args=[PROG] + argv)
+    except Exception as exc:  # noqa: B902 - malformed --ros-args
+        return fail(exc)
+    from .node import HydroRigNode
+    node = None
+    executor = SingleThreadedExecutor()
+    try:
+        if options.lifecycle:
+            from .lifecycle import HydroRigLifecycleNode
+            node = HydroRigLifecycleNode()
+        else:
+            node = HydroRigNode()
+            node.start()
+        node.on_fatal = lambda exc: rclpy.try_shutdown()
+        guard_parameter_services(node)
+        executor.add_node(node)
+        spin(executor, rclpy.ok, node.get_logger())
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ParameterError as exc:   # bad parameter at start-up
+        return fail(exc)
+    finally:
+        if node is not None:
+            node.stop(STOP_TIMEOUT_S)
+            executor.shutdown(timeout_sec=STOP_TIMEOUT_S)
+            node.destroy_node()
+        rclpy.try_shutdown()
+    if node is not None and node.tick_error is not None:   # the tick loop died
+        return fail(node.tick_error, 1)
+    return 0
