@@ -110,7 +110,11 @@ class RigEmulator:
         self.last_command_time_s = {name: None for name in INPUTS}
 
     def set_rig_parameters(self, params: RigParameters) -> None:
+        """Change the live parameters; the commands in force are re-clamped to new limits."""
         self.rig.set_parameters(params)
+        for name in INPUTS:
+            low, high = self._limits(name)
+            self._commands[name] = min(max(self._commands[name], low), high)
 
     def tick(self) -> TickSample:
         t0 = self.t

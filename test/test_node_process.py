@@ -104,14 +104,39 @@ def controller():
     (["-p", "plant.lambda_A:=abc"], "plant.lambda_A"),
     (["-p", "scenario:=no_such_scenario"], "scenario"),
     (["-p", "plant.masss:=3.0"], "plant.masss"),
+    (["-p", "qos_overrides./sensors/p_a.publisher.depth:=-1"],
+     "qos_overrides./sensors/p_a.publisher.depth"),
+    (["-p", "qos_overrides./sensors/p_a.publisher.reliability:=bogus"],
+     "qos_overrides./sensors/p_a.publisher.reliability"),
+    (["-p", "plant.m:=1e-300"], "plant.m:"),
+    (["-p", "status_period:=1e-9"], "status_period"),
 ])
-def test_bad_start_up_parameter_exits_non_zero_with_one_line(args, name):
+def test_bad_start_up_parameter_exits_2_with_one_line(args, name):
     proc = subprocess.run(_node_cmd() + ["--ros-args"] + args, capture_output=True, text=True,
                           timeout=120)
-    assert proc.returncode != 0
+    assert proc.returncode == 2
     lines = [line for line in (proc.stdout + proc.stderr).splitlines() if line.strip()]
     assert len(lines) == 1, lines
     assert "Traceback" not in lines[0] and name in lines[0] and "error" in lines[0]
+
+
+@pytest.mark.parametrize("name", ["smaple_rate_hz", "publsh_ground_truth", "scenaro"])
+def test_misspelt_name_in_a_parameter_file_exits_2_naming_it(tmp_path, name):
+    path = tmp_path / "params.yaml"
+    path.write_text(f"/**:\n  ros__parameters:\n    {name}: 1.0\n")
+    proc = subprocess.run(_node_cmd() + ["--ros-args", "--params-file", str(path)],
+                          capture_output=True, text=True, timeout=120)
+    lines = [line for line in (proc.stdout + proc.stderr).splitlines() if line.strip()]
+    assert proc.returncode == 2 and len(lines) == 1, lines
+    assert f"{name}: unknown parameter" in lines[0]
+
+
+def test_stray_non_ros_argument_exits_2_naming_it():
+    proc = subprocess.run(_node_cmd() + ["--sample-rate", "500", "--ros-args", "-p", "seed:=1"],
+                          capture_output=True, text=True, timeout=120)
+    lines = [line for line in (proc.stdout + proc.stderr).splitlines() if line.strip()]
+    assert proc.returncode == 2 and len(lines) == 1, lines
+    assert "--sample-rate" in lines[0] and "Traceback" not in lines[0]
 
 
 # ------------------------------------------------------------------ lab controller

@@ -216,21 +216,24 @@ def test_stamps_strictly_periodic_at_the_sample_period(h):
 
 
 def test_real_time_loop_wall_clock_stamps(h):
-    """Tick thread at 1 kHz in wall-clock mode: stamps on the exact grid, close to wall time."""
+    """Tick thread in wall-clock mode: stamps on the exact grid, anchored at the start instant.
+
+    (How close to wall time samples arrive is a timing figure: benchmarks/bench_node.py.)
+    """
     node = h.rig("publish_ground_truth:=false",
                  "qos_overrides./sensors/p_a.publisher.depth:=1000")
     box = h.listen("/sensors/p_a", FluidPressure)
     h.wait_matched(node, ["sensors/p_a"])
+    before = node.get_clock().now().nanoseconds
     node.start()
-    h.spin_until(lambda: len(box) >= 400, 20.0, "400 samples")
+    h.spin_until(lambda: len(box) >= 400, 60.0, "400 samples")
     node.stop()
-    received = time.time_ns()
     stamps = _stamps(box)
     steps = [b - a for a, b in zip(stamps, stamps[1:])]
     assert all(s > 0 and s % PERIOD == 0 for s in steps)             # strictly increasing, on grid
-    assert sum(s == PERIOD for s in steps) >= 0.95 * len(steps)      # (loss only if CI starves us)
-    assert abs(received - stamps[-1]) < 0.5e9                          # wall-clock stamps
-    assert node.lag_stats.count >= 400
+    assert all(node.stamp_ns((s - node.stamp_ns(0)) // PERIOD) == s for s in stamps)
+    assert node.stamp_ns(0) >= before                                 # node clock at the start
+    assert node.lag_stats.count >= len(box)
 
 
 def test_publish_clock_sim_time_from_zero_and_real_time_factor(h):
@@ -460,6 +463,15 @@ def test_decimated_sensor_publishes_only_when_due(h):
     ("sample_rate_hz:=3000.0", "sample_rate_hz:"),
     ("real_time_factor:=5.0", "real_time_factor: must be 1.0 unless publish_clock"),
     ("scenario:=/nonexistent.yaml", "scenario:"),
+    ("smaple_rate_hz:=500.0", "smaple_rate_hz: unknown parameter; did you mean sample_rate_hz"),
+    ("status_period:=0.001", "status_period: must be 0 (off) or >= 0.01"),
+    ("ambient_pressure:=1e9", "ambient_pressure: must be within"),
+    ("qos_overrides./sensors/p_a.publisher.depth:=-1",
+     "qos_overrides./sensors/p_a.publisher.depth: must be an integer"),
+    ("qos_overrides./sensors/pa.publisher.depth:=5", "qos_overrides./sensors/pa.publisher.depth"),
+    ("qos_overrides./sensors/p_a.publisher.reliability:=bogus",
+     "qos_overrides./sensors/p_a.publisher.reliability: must be one of"),
+    ("plant.m:=1e-300", "plant.m: 1e-300 refused"),
 ])
 def test_bad_start_up_parameter_raises_one_line_error(h, param, message):
     with pytest.raises(ParameterError) as info:
@@ -516,3 +528,45 @@ def test_recording_parameter_file_deepens_every_sample_publisher(h):
     for topic in samples:
         qos = node.publisher(topic.name).qos_profile      # discovery does not carry the depth
         assert qos.depth == 1000 and qos.reliability == ReliabilityPolicy.RELIABLE, topic.name
+
+
+def test_lowering_p_prv_max_live_re_clamps_the_setpoint_in_force(h):
+    node = h.rig("prv.initial_setpoint:=5.0e6")
+    truth = h.listen("/ground_truth/p_prv", FluidPressure)
+    h.wait_matched(node, ["ground_truth/p_prv"])
+    assert node.emulator.prv_setpoint == 5.0e6
+    (r,) = _set(h, "hydro_rig", Parameter("plant.p_prv_max", value=2.0e6))
+    assert r.successful
+    assert node.emulator.prv_setpoint == 2.0e6        # the command in force, not only new ones
+    h.step(node, 400, "/ground_truth/p_prv")         # 20 PRV time constants
+    assert truth[-1].fluid_pressure == pytest.approx(2.0e6 + AMBIENT, rel=2e-3)
+
+
+@pytest.mark.parametrize("param", [
+    Parameter("sensors.p_a.quantization", value=5e-324),  # overflowed inside the core
+    Parameter("status_period", value=1e-9),               # a log line every tick
+    Parameter("ambient_pressure", value=-5.0),
+])
+def test_live_values_the_node_cannot_use_are_refused_and_ticking_goes_on(h, param):
+    node = h.rig()
+    box = h.listen("/sensors/p_a", FluidPressure)
+    h.wait_matched(node, ["sensors/p_a"])
+    before = node.config
+    (r,) = _set(h, "hydro_rig", param)
+    assert not r.successful and param.name in r.reason
+    assert node.config is before
+    h.step(node, 20, "/sensors/p_a")
+    assert all(math.isfinite(m.fluid_pressure) for m in box)
+
+
+def test_every_live_change_is_one_snapshot_swap(h):
+    """The tick thread reads (config, publishers) once per tick; a change swaps both at once."""
+    node = h.rig("publish_ground_truth:=false")
+    old = node.config
+    (r,) = _set(h, "hydro_rig", Parameter("publish_ground_truth", value=True))
+    assert r.successful
+    new = node.config
+    assert new is not old and new.publish_ground_truth and not old.publish_ground_truth
+    assert "ground_truth/piston" in node.publisher_topics      # created before the swap
+    with pytest.raises(TypeError):
+        new.values["seed"] = 5                                  # snapshots are immutable

@@ -73,20 +73,22 @@ def config_from_values(values: Mapping[str, Any],
     """
     specs = _specs()
     for name in explicit:          # one field at a time on the defaults: name the culprit
-        spec_ = specs[name]
-        if spec_.group == 'plant':
-            P.rig_parameters({name: values[name]})
-        elif spec_.group == 'sensor':
-            P.sensor_parameters(spec_.sensor, {spec_.field: values[name]})
+        _check_alone(specs[name], values[name])
     for name in explicit + tuple(specs):
         reason = P.check_range(specs[name], values[name])
         if reason:
             raise ParameterError(reason)
-    rig = P.rig_parameters({n: values[n] for n, s in specs.items() if s.group == 'plant'})
-    sensors = {}
-    for sensor in SENSOR_NAMES:
-        fields = {s.field: values[n] for n, s in specs.items() if s.sensor == sensor}
-        sensors[sensor] = P.sensor_parameters(sensor, fields)
+    given = ', '.join(explicit) or 'the defaults'
+    try:
+        rig = P.rig_parameters({n: values[n] for n, s in specs.items() if s.group == 'plant'})
+        sensors = {}
+        for sensor in SENSOR_NAMES:
+            fields = {s.field: values[n] for n, s in specs.items() if s.sensor == sensor}
+            sensors[sensor] = P.sensor_parameters(sensor, fields)
+    except (ArithmeticError, ValueError, TypeError) as exc:
+        if isinstance(exc, ParameterError):
+            raise
+        raise ParameterError(f'{given}: refused ({_one_line(exc)})') from None
     config = NodeConfig(values, rig, sensors)
     if not config.publish_clock and config.real_time_factor != 1.0:
         raise ParameterError(
@@ -97,6 +99,24 @@ def config_from_values(values: Mapping[str, Any],
             f'prv.initial_setpoint: must be within [0, plant.p_prv_max={rig.p_prv_max:g}] Pa '
             f'(got {config.prv_initial_setpoint:g})')
     return config
+
+
+def _one_line(exc: BaseException) -> str:
+    return ' '.join(str(exc).split()) or type(exc).__name__
+
+
+def _check_alone(spec_: P.ParamSpec, value: Any) -> None:
+    """Validate one user-set value on the defaults; the error names that parameter."""
+    try:
+        if spec_.group == 'plant':
+            P.rig_parameters({spec_.name: value})
+        elif spec_.group == 'sensor':
+            P.sensor_parameters(spec_.sensor, {spec_.field: value})
+    except (ArithmeticError, ValueError, TypeError) as exc:
+        text = _one_line(exc)
+        if isinstance(exc, ParameterError) and text.startswith(spec_.name + ':'):
+            raise
+        raise ParameterError(f'{spec_.name}: {value!r} refused ({text})') from None
 
 
 def updated_config(config: NodeConfig, changes: Mapping[str, Any]) -> NodeConfig:

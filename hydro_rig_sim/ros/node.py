@@ -248,7 +248,7 @@ class HydroRigNode(Node):
                     self._emu.set_rig_parameters(new.rig)
                 for sensor, sp in changed_sensors(config, new).items():
                     self._emu.sensors.set_parameters(sensor, sp)
-            except (HydroRigError, ValueError, TypeError) as exc:
+            except (HydroRigError, ArithmeticError, ValueError, TypeError) as exc:
                 self._emu.set_rig_parameters(config.rig)
                 for sensor, sp in config.sensors.items():
                     self._emu.sensors.set_parameters(sensor, sp)

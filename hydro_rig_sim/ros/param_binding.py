@@ -67,12 +67,53 @@ def unknown_reason(name: str, known: List[str]) -> str:
 def given_parameters(node) -> Dict[str, Any]:
     """Return the user-given values of the node's own parameters; refuse unknown names."""
     known = [s.name for s in P.parameter_specs()]
-    declared = node.get_parameters_by_prefix('')
+    declared = {n: p.value for n, p in node.get_parameters_by_prefix('').items()}
+    check_qos_overrides(node, declared)
     for name in sorted(declared):
         if name in RCLPY_PARAMETERS or name.startswith(QOS_PREFIX) or spec(name) is not None:
             continue
         raise ParameterError(unknown_reason(name, known))
-    return {n: p.value for n, p in declared.items() if spec(n) is not None}
+    return {n: v for n, v in declared.items() if spec(n) is not None}
+
+
+_QOS_CHOICES = {
+    'reliability': ('reliable', 'best_effort', 'system_default', 'best_available'),
+    'history': ('keep_last', 'keep_all', 'system_default'),
+    'durability': ('volatile', 'transient_local', 'system_default', 'best_available'),
+    'liveliness': ('automatic', 'manual_by_topic', 'system_default', 'best_available'),
+}
+_QOS_INTEGERS = ('depth', 'deadline', 'lifespan', 'liveliness_lease_duration')
+#: Largest history depth accepted (the DDS type of the depth is a 32-bit integer).
+QOS_DEPTH_MAX = 2 ** 31 - 1
+
+
+def check_qos_overrides(node, declared: Dict[str, Any]) -> None:
+    """Refuse a malformed ``qos_overrides.<topic>.<publisher|subscription>.<policy>``."""
+    from .topics import TOPICS
+
+    topics = {node.resolve_topic_name(t.name): t.direction for t in TOPICS}
+    for name in sorted(n for n in declared if n.startswith(QOS_PREFIX)):
+        value = declared[name]
+        rest = name[len(QOS_PREFIX):]
+        topic, entity, policy = (rest.rsplit('.', 2) + ['', ''])[:3] if rest.count('.') >= 2 \
+            else (rest, '', '')
+        want = {'publisher': 'pub', 'subscription': 'sub'}.get(entity)
+        if topic not in topics or want is None or topics[topic] != want:
+            kinds = {'pub': 'publisher', 'sub': 'subscription'}
+            known = ', '.join(f'{t}.{kinds[d]}' for t, d in sorted(topics.items()))
+            raise ParameterError(f'{name}: no such entity (known: {known})')
+        if policy in _QOS_CHOICES:
+            if not isinstance(value, str) or value.lower() not in _QOS_CHOICES[policy]:
+                raise ParameterError(f'{name}: must be one of '
+                                     f'{", ".join(_QOS_CHOICES[policy])} (got {value!r})')
+        elif policy in _QOS_INTEGERS:
+            low = 1 if policy == 'depth' else 0
+            if type(value) is not int or not low <= value <= QOS_DEPTH_MAX:
+                raise ParameterError(f'{name}: must be an integer within [{low}, '
+                                     f'{QOS_DEPTH_MAX}] (got {value!r})')
+        else:
+            raise ParameterError(f'{name}: unknown QoS policy {policy!r} (known: '
+                                 f'{", ".join(sorted(_QOS_CHOICES) + list(_QOS_INTEGERS))})')
 
 
 def declare(node) -> NodeConfig:
@@ -107,5 +148,8 @@ def live_update(config: NodeConfig, parameters) -> Tuple[Optional[NodeConfig], s
         return config, ''
     try:
         return updated_config(config, changes), ''
-    except (ParameterError, ValueError, TypeError) as exc:
-        return None, ' '.join(str(exc).split())
+    except (ParameterError, ArithmeticError, ValueError, TypeError) as exc:
+        reason = ' '.join(str(exc).split())
+        if not isinstance(exc, ParameterError):      # the core failed on a value: name it
+            reason = f'{", ".join(sorted(changes))}: refused ({reason})'
+        return None, reason

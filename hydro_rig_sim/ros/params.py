@@ -17,6 +17,7 @@ import math
 from dataclasses import dataclass
 from typing import Any, Dict, List, Mapping, Optional, Tuple
 
+from hydro_rig_sim.constants import ATMOSPHERIC_PRESSURE
 from hydro_rig_sim.errors import ParameterError
 from hydro_rig_sim.model import RigParameters
 from hydro_rig_sim.sensors import SensorParameters, default_sensor_parameters
@@ -36,6 +37,10 @@ _SENSOR_RANGES: Dict[str, Tuple[float, float]] = {
     "bandwidth_hz": (0.0, INF),
 }
 DECIMATION_MAX = 1_000_000
+#: Ambient pressure range [Pa] (Everest summit ~3.4e4 Pa; a pressurised room ~1.1e5 Pa).
+AMBIENT_PRESSURE_RANGE = (3.0e4, 1.2e5)
+#: Shortest status log period [s] (0 = off).
+STATUS_PERIOD_MIN = 0.01
 
 
 @dataclass(frozen=True)
@@ -49,6 +54,7 @@ class ParamSpec:
     sensor: str = ""           # sensor name for group "sensor"
     range: Optional[Tuple[float, float]] = None   # inclusive (from, to); ints for int params
     constraints: str = ""      # additional_constraints text
+    min_nonzero: float = 0.0   # > 0: values in (0, min_nonzero) are refused (0 = off)
 
     @property
     def type_name(self) -> str:
@@ -61,10 +67,11 @@ def _node_specs() -> List[ParamSpec]:
                   "tick / sample rate of the emulator and of every sensors/* and ground_truth/* "
                   "topic [Hz]; 1e9/sample_rate_hz must be a whole number of ns", True, "node",
                   range=(1.0, 100000.0)),
-        ParamSpec("ambient_pressure", 101325.0,
+        ParamSpec("ambient_pressure", ATMOSPHERIC_PRESSURE,
                   "ambient (atmospheric) pressure added to the core's gauge pressures on "
-                  "FluidPressure topics, which are absolute [Pa]", False, "node",
-                  range=(0.0, 2.0e5)),
+                  "FluidPressure topics, which are absolute [Pa]; 3e4..1.2e5 (Everest summit "
+                  "~3.4e4, a pressurised lab ~1.1e5)", False, "node",
+                  range=AMBIENT_PRESSURE_RANGE),
         ParamSpec("seed", 0, "seed of the sensor noise generators (same seed, same noise) [-]",
                   True, "node", range=(0, 2 ** 31 - 1)),
         ParamSpec("publish_ground_truth", True,
@@ -95,8 +102,10 @@ def _node_specs() -> List[ParamSpec]:
                   "Ignored when real_time_factor is 0 [-]", True, "node", range=(0, 99)),
         ParamSpec("status_period", 0.0,
                   "period of the one-line status log (sim time, x, P_A, P_B [bar gauge], "
-                  "contact, real-time factor) [s]; 0 = off", False, "node",
-                  range=(0.0, 3600.0)),
+                  "contact, real-time factor) [s]; 0 = off, else 0.01..3600 (at most 100 "
+                  "lines/s: a log flood into an undrained stderr pipe freezes the process)",
+                  False, "node", range=(0.0, 3600.0), min_nonzero=STATUS_PERIOD_MIN,
+                  constraints="0 (off) or >= 0.01 s"),
     ]
 
 
@@ -176,6 +185,8 @@ def check_range(spec: ParamSpec, value) -> Optional[str]:
     lo, hi = spec.range
     if not lo <= value <= hi:
         return f"{spec.name}: must be within [{lo:g}, {hi:g}] (got {value!r})"
+    if spec.min_nonzero and 0 < value < spec.min_nonzero:
+        return f"{spec.name}: must be 0 (off) or >= {spec.min_nonzero:g} (got {value!r})"
     return None
 
 
