@@ -5,6 +5,7 @@ private ROS_DOMAIN_ID).  Waits are conditions with timeouts, never fixed sleeps.
 """
 from __future__ import annotations
 
+import math
 import os
 import shutil
 import signal
@@ -20,6 +21,8 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import Parameter, ParameterValue
 from rcl_interfaces.srv import SetParameters, SetParametersAtomically
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter as RclpyParameter
+from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import FluidPressure
 from std_msgs.msg import Float64
@@ -206,6 +209,36 @@ def test_invalid_parameter_type_code_is_refused_and_the_node_keeps_ticking(contr
     finally:
         code = rig.stop(signal.SIGINT)
     assert code == 0 and "Traceback" not in rig.text(), rig.text()
+
+
+def test_sigint_after_parameter_abuse_ends_the_node_promptly(controller, tmp_path):
+    """Extreme, wrong-typed and invalid-type-code values live, then SIGINT: a clean, prompt exit.
+
+    The 20 s bound is a hang guard, not a speed figure (the node needs well under 2 s).
+    """
+    rig = Rig(_node_cmd() + ["--ros-args", "-p", "scenario:=paper"], tmp_path / "node.log")
+    c = controller
+    try:
+        client = AsyncParameterClient(c.node, "hydro_rig")
+        c.spin_until(client.services_are_ready, 90.0, "parameter services", rig)
+        names = ["plant.tau_prv", "plant.p_prv_max", "plant.spool_closed", "status_period",
+                 "ambient_pressure", "sensors.p_a.quantization", "sensors.q_b.noise_sigma",
+                 "sensors.p_b.decimation", "publish_ground_truth"]
+        values = [5e-324, 1e308, math.inf, -math.inf, math.nan, -1.0, 0.0, 2 ** 62, "x"]
+        for name in names:
+            for value in values:
+                future = client.set_parameters([RclpyParameter(name, value=value)])
+                c.spin_until(future.done, 20.0, f"the answer to {name}={value!r}", rig)
+        raw = c.node.create_client(SetParameters, "/hydro_rig/set_parameters")
+        _call(c, raw, SetParameters.Request(parameters=[
+            Parameter(name="plant.tau_prv", value=ParameterValue(type=99))]), rig)
+        assert rig.proc.poll() is None
+    finally:
+        start = time.monotonic()
+        code = rig.stop(signal.SIGINT, timeout=20.0)
+        took = time.monotonic() - start
+    assert code == 0 and "Traceback" not in rig.text(), rig.text()
+    print(f"exit {took:.2f} s after SIGINT")
 
 
 def test_sigterm_is_a_clean_exit(controller, tmp_path):
