@@ -2,21 +2,36 @@
 
 simulate/params live here; record, plot and the bag/dataset options of simulate in bags/cli.py.
 
-User errors (bad parameter, scenario or file) print one line `hydro_rig: error: ...`
-and exit with status 2; never a traceback.
+User errors (bad parameter, scenario, file or argument) print one line `hydro_rig: error: ...`
+and exit with status 2; never a traceback. `simulate --csv` imports no bag library.
 """
 from __future__ import annotations
 
 import argparse
-import sys
+import math
 from pathlib import Path
+import sys
 
 from hydro_rig_sim.bags.cli import (add_dataset_arguments, add_plot_parser, add_record_parser,
                                     simulate_to_bags)
+from hydro_rig_sim.constants import SAMPLE_RATE_RANGE_HZ
 from hydro_rig_sim.errors import HydroRigError, ParameterError
 from hydro_rig_sim.model import RigParameters
 from hydro_rig_sim.scenarios import BUILT_IN, load_scenario
 from hydro_rig_sim.yaml_files import read_yaml
+
+#: Most samples one simulate run may produce (10^7: 10 000 s at 1 kHz, about 1 GB of CSV).
+MAX_SAMPLES = 10_000_000
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """argparse with usage errors reported as one line, exit status 2."""
+
+    def error(self, message):
+        """Print ``hydro_rig: error: <message>`` and exit 2 (no usage block)."""
+        print(f'hydro_rig: error: {" ".join(str(message).split())} (see --help)',
+              file=sys.stderr)
+        sys.exit(2)
 
 
 def load_parameters(path: str | None) -> RigParameters:
@@ -66,6 +81,7 @@ def cmd_simulate(args) -> int:
     from hydro_rig_sim.analysis import summary
     from hydro_rig_sim.simulation import simulate, write_csv
 
+    check_rate_duration(args.rate, args.duration)
     params = load_parameters(args.params)
     if args.bag:
         if args.csv or args.plot:
@@ -74,12 +90,12 @@ def cmd_simulate(args) -> int:
     if len(args.scenario) > 1 or args.sweep or args.seeds:
         raise ParameterError("several scenarios, --sweep and --seeds make a dataset: add --bag DIR")
     scenario = load_scenario(args.scenario[0])
-    if args.rate <= 0 or (args.duration is not None and args.duration <= 0):
-        raise ParameterError("--rate and --duration must be > 0")
     for path in (args.csv, args.plot):
         if path and not Path(path).resolve().parent.is_dir():
             raise ParameterError(f"{path}: folder does not exist")
-    result = simulate(scenario, params, args.duration, args.rate)
+    duration = scenario.duration if args.duration is None else args.duration
+    check_rate_duration(args.rate, duration)
+    result = simulate(scenario, params, duration, args.rate)
     if args.csv:
         write_csv(result, args.csv)
     if args.plot:
@@ -90,6 +106,20 @@ def cmd_simulate(args) -> int:
     print(format_summary(scenario.name, result.t[-1], summary(result.t, result.columns,
                                                              result.impacts)))
     return 0
+
+
+def check_rate_duration(rate: float, duration: float | None) -> None:
+    """Refuse a --rate outside SAMPLE_RATE_RANGE_HZ, a --duration <= 0, or too many samples."""
+    low, high = SAMPLE_RATE_RANGE_HZ
+    if not low <= rate <= high:
+        raise ParameterError(f'--rate: must be within [{low:.3g}, {high:.3g}] Hz (got {rate:.3g})')
+    if duration is None:
+        return
+    if not (math.isfinite(duration) and duration > 0):
+        raise ParameterError(f'--duration: must be > 0 s and finite (got {duration:.3g})')
+    if duration * rate > MAX_SAMPLES:
+        raise ParameterError(f'--duration: {duration:.3g} s at {rate:g} Hz is more than '
+                             f'{MAX_SAMPLES:.0e} samples (got {duration * rate:.3g})')
 
 
 def format_summary(name: str, duration: float, s: dict) -> str:
@@ -109,7 +139,7 @@ def format_summary(name: str, duration: float, s: dict) -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="hydro_rig", description=__doc__.splitlines()[0])
+    parser = OneLineParser(prog='hydro_rig', description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
 
     sim = sub.add_parser("simulate", help="run a scenario offline, faster than real time")
@@ -138,13 +168,16 @@ def main(argv=None) -> int:
     try:
         return args.func(args)
     except HydroRigError as exc:
-        print(f"hydro_rig: error: {exc}", file=sys.stderr)
+        print(f'hydro_rig: error: {" ".join(str(exc).split())}', file=sys.stderr)
+        return 2
+    except OSError as exc:   # e.g. --csv into a directory: the file and the reason, one line
+        if isinstance(exc, BrokenPipeError):
+            sys.stderr.close()   # output piped into e.g. head: not an error
+            return 0
+        print(f'hydro_rig: error: {exc.filename or ""}: {exc.strerror or exc}', file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 130
-    except BrokenPipeError:
-        sys.stderr.close()   # output piped into e.g. head: not an error
-        return 0
 
 
 if __name__ == "__main__":

@@ -15,3 +15,7 @@ class ScenarioError(HydroRigError, ValueError):
 
 class ModelDivergedError(HydroRigError, FloatingPointError):
     """The integrated state became non-finite; the state before the failing step is kept."""
+
+
+class BagError(HydroRigError):
+    """A bag could not be written, read or recovered."""

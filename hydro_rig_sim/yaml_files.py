@@ -1,24 +1,84 @@
-"""Reading YAML input with one-line errors that name the file and the line."""
+"""Reading YAML input with one-line errors that name the file and the line.
+
+Input files (scenarios, parameter files) are small, flat documents: nesting deeper than
+:data:`MAX_DEPTH` levels is refused with a one-line error (it would otherwise end in Python's
+recursion limit inside the YAML parser or in the code that walks the data), and so is an integer
+beyond the 64-bit range (float() of it overflows).
+"""
 from __future__ import annotations
 
 import yaml
 
+#: Deepest nesting of mappings/lists accepted in an input file (a scenario needs 4).
+MAX_DEPTH = 32
+
 
 def parse_yaml(text: str, where: str, error: type[Exception]):
-    """yaml.safe_load(text); a syntax error becomes error("<where>: malformed YAML at line N")."""
+    """Return yaml.safe_load(text); bad syntax or deep nesting raise ``error('<where>: ...')``."""
     try:
-        return yaml.safe_load(text)
+        data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        line = f" at line {mark.line + 1}" if mark else ""
-        raise error(f"{where}: malformed YAML{line}") from None
+        mark = getattr(exc, 'problem_mark', None)
+        line = f' at line {mark.line + 1}' if mark else ''
+        raise error(f'{where}: malformed YAML{line}') from None
+    except RecursionError:
+        raise error(f'{where}: nested more than {MAX_DEPTH} levels deep') from None
+    except (ValueError, TypeError, OverflowError) as exc:   # e.g. an out-of-range date
+        raise error(f'{where}: unreadable YAML value ({type(exc).__name__})') from None
+    if nesting_depth(data) > MAX_DEPTH:
+        raise error(f'{where}: nested more than {MAX_DEPTH} levels deep')
+    if _has_huge_integer(data):
+        raise error(f'{where}: an integer beyond +-2^63 (no input quantity is that large)')
+    return data
+
+
+def _has_huge_integer(data) -> bool:
+    """Whether an int outside the 64-bit range appears (float() of it would overflow)."""
+    seen, stack = set(), [data]
+    while stack:
+        node = stack.pop()
+        if isinstance(node, int) and not isinstance(node, bool):
+            if abs(node) >= 2 ** 63:
+                return True
+        elif isinstance(node, (dict, list)) and id(node) not in seen:
+            seen.add(id(node))
+            stack.extend(list(node.keys()) + list(node.values()) if isinstance(node, dict)
+                         else node)
+    return False
+
+
+def nesting_depth(data) -> int:
+    """Return how deep mappings and lists nest in ``data`` (0 for a scalar), without recursion.
+
+    Shared sub-trees (YAML aliases) are measured once, so a "billion laughs" document costs
+    time in its size, not in its expansion.
+    """
+    depth: dict[int, int] = {}
+    stack = [(data, False)]
+    while stack:
+        node, done = stack.pop()
+        if not isinstance(node, (dict, list)) or (id(node) in depth and not done):
+            continue
+        children = list(node.keys()) + list(node.values()) if isinstance(node, dict) else node
+        if done:
+            depth[id(node)] = 1 + max((depth.get(id(c), 0) for c in children
+                                       if isinstance(c, (dict, list))), default=0)
+            if depth[id(node)] > MAX_DEPTH:
+                return depth[id(node)]
+            continue
+        depth[id(node)] = 0   # on the stack: a cycle back to it counts as no deeper
+        stack.append((node, True))
+        stack.extend((c, False) for c in children
+                     if isinstance(c, (dict, list)) and id(c) not in depth)
+    return depth.get(id(data), 0)
 
 
 def read_yaml(path, where: str, error: type[Exception]):
-    """parse_yaml of a file; an unreadable file becomes error("<where>: cannot read (...)")."""
+    """Return parse_yaml of a file; an unreadable file raises ``error('<where>: cannot read')``."""
     try:
         with open(path) as handle:
             text = handle.read()
-    except OSError as exc:
-        raise error(f"{where}: cannot read ({exc.strerror})") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        reason = getattr(exc, 'strerror', None) or 'not UTF-8 text'
+        raise error(f'{where}: cannot read ({reason})') from None
     return parse_yaml(text, where, error)

@@ -61,10 +61,18 @@ def test_params_reads_the_ros_parameter_file():
 
 @pytest.mark.parametrize("content, needle", [
     ("m: [1, 2", "malformed YAML"),
-    ("m: -20", "m: must be > 0"),
-    ("L: 0", "L: must be > 0"),
+    ("m: -20", "m: must be within [0.1, 1e+04] kg (got -20)"),
+    ("L: 0", "L: must be within [0.01, 10] m (got 0)"),
     ("beta: 2", "beta: must be within [0, 1]"),
-    ("B_B: -0.001", "B_B: must be > 0"),
+    ("B_B: -0.001", "B_B: must be within"),
+    # the field out of range is named, with short numbers (was: 'dt' and a 300-digit number)
+    ("m: 1.0e-300", "m: must be within [0.1, 1e+04] kg (got 1e-300)"),
+    ("tau_prv: 5.0e-324", "tau_prv: must be within [0.0001, 10] s"),
+    ("tau_spool: 5.0e-324", "tau_spool: must be within [0.0001, 10] s"),
+    ("spool_closed: 5.0e-324", "spool_closed: must be within [1e-06, 0.5]"),
+    ("p_prv_max: 5.0e-324", "p_prv_max: must be within [1e+04, 1e+08] Pa"),
+    ("m: 100000000000000000000000000000000000000000000000000000000000000000000000000000000",
+     "integer beyond"),
     ("c3: 0.9", "E(P): bulk modulus"),
     ("mass: 3", "mass: unknown parameter"),
     ("- 1\n- 2", "must be a mapping"),
@@ -79,7 +87,15 @@ def test_bad_parameter_file_is_one_line_error(tmp_path, content, needle):
     (["simulate", "--scenario", "no_such_scenario"], "no such built-in scenario"),
     (["simulate", "--params", "/nonexistent/p.yaml"], "cannot read"),
     (["simulate", "--csv", "/nonexistent/dir/out.csv"], "folder does not exist"),
-    (["simulate", "--rate", "0"], "must be > 0"),
+    (["simulate", "--rate", "0"], "--rate: must be within [1, 1e+05] Hz"),
+    (["simulate", "--rate", "0", "--bag", "/nonexistent/bag"], "--rate: must be within"),
+    (["simulate", "--rate", "nan"], "--rate: must be within"),
+    (["simulate", "--duration", "1e300"], "more than"),
+    (["simulate", "--duration", "-1"], "--duration: must be > 0"),
+    (["simulate", "--rate", "abc"], "invalid float value"),   # argparse, one line too
+    (["simulate", "--no-such-option"], "unrecognized arguments"),
+    (["frobnicate"], "invalid choice"),
+    (["simulate", "--csv", "/"], "/"),                          # a directory: OSError, one line
 ])
 def test_bad_arguments_are_one_line_errors(args, needle):
     assert_one_line_error(run(*args), needle)
@@ -92,8 +108,32 @@ def test_bad_arguments_are_one_line_errors(args, needle):
     ("name: x\nbdcv_command: {points: [[0, 1]]}", "prv_setpoint: must be a mapping"),
     ("name: x\nduration: -1\nprv_setpoint: {points: [[0, 0]]}\nbdcv_command: {points: [[0, 1]]}", "duration"),
     ("name: x\ninitial_state: {x: 0.5}\nprv_setpoint: {points: [[0, 0]]}\nbdcv_command: {points: [[0, 1]]}", "x: must be within"),
+    # was accepted, and the summary printed NaN
+    ("name: x\ninitial_state: {p_a: 1.0e12, v: 1.0e6}\nprv_setpoint: {points: [[0, 0]]}\n"
+     "bdcv_command: {points: [[0, 1]]}", "initial state v: must be within [-10, 10] m/s"),
+    ("name: x\ninitial_state: {p_a: 1.0e12}\nprv_setpoint: {points: [[0, 0]]}\n"
+     "bdcv_command: {points: [[0, 1]]}", "initial state p_a: must be within [P_v=-1e+05, P_max=2.8e+07]"),
+    ("name: x\ninitial_state: {q_a: 1.0}\nprv_setpoint: {points: [[0, 0]]}\n"
+     "bdcv_command: {points: [[0, 1]]}", "initial state q_a: must be within"),
+    # was a 3000-line recursion traceback
+    ("[" * 5000 + "]" * 5000, "nested more than 32 levels deep"),
+    ("a:\n" + "".join("  " * i + "- \n" for i in range(1, 60)), "nested more than"),
 ])
 def test_bad_scenario_file_is_one_line_error(tmp_path, content, needle):
     path = tmp_path / "scenario.yaml"
     path.write_text(content)
     assert_one_line_error(run("simulate", "--scenario", str(path)), needle)
+
+
+def test_csv_run_imports_no_bag_library(tmp_path):
+    """simulate --csv must work without rosbags/mcap (and rclpy) ever being imported."""
+    code = ("import sys\n"
+            "from hydro_rig_sim.cli import main\n"
+            f"code = main(['simulate', '--duration', '0.2', '--csv', {str(tmp_path / 'o.csv')!r}])\n"
+            "bad = sorted(m for m in sys.modules if m.split('.')[0] in ('rosbags', 'mcap', 'rclpy'))\n"
+            "print(code, bad)\n")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            timeout=300)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip().splitlines()[-1] == "0 []"
+    assert (tmp_path / "o.csv").stat().st_size > 0

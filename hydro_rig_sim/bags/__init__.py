@@ -2,14 +2,36 @@
 
 >>> from hydro_rig_sim.bags import write_offline_bag, run_dataset, record, recover_bag, plot_file
 
-rclpy is imported only where needed (serialization, recording), rosbags/mcap always.
+Names are imported on first use (PEP 562), so importing ``hydro_rig_sim.bags.cli`` for the
+command line does not load rosbags, mcap or rclpy (``simulate --csv`` never needs them).
 """
 
-from .dataset import run_dataset
-from .offline import make_emulator, write_offline_bag
-from .plot import plot_file
-from .recorder import Recorder, record
-from .storage import BagError, BagWriter, recover_bag
+import importlib
 
-__all__ = ['BagError', 'BagWriter', 'Recorder', 'make_emulator', 'plot_file', 'record',
-           'recover_bag', 'run_dataset', 'write_offline_bag']
+_WHERE = {
+    'BagError': 'hydro_rig_sim.errors',
+    'BagWriter': 'hydro_rig_sim.bags.writer',
+    'Recorder': 'hydro_rig_sim.bags.recorder',
+    'make_emulator': 'hydro_rig_sim.bags.offline',
+    'plot_file': 'hydro_rig_sim.bags.plot',
+    'record': 'hydro_rig_sim.bags.recorder',
+    'recover_bag': 'hydro_rig_sim.bags.recovery',
+    'run_dataset': 'hydro_rig_sim.bags.dataset',
+    'write_offline_bag': 'hydro_rig_sim.bags.offline',
+}
+
+__all__ = sorted(_WHERE)
+
+
+def __getattr__(name):
+    """Import ``name`` from its module on first use."""
+    if name not in _WHERE:
+        raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
+    value = getattr(importlib.import_module(_WHERE[name]), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    """List the lazily imported names too."""
+    return sorted(set(globals()) | set(_WHERE))

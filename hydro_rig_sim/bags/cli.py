@@ -16,7 +16,8 @@ import sys
 import time
 from pathlib import Path
 
-from .storage import BagError
+from hydro_rig_sim.constants import ATMOSPHERIC_PRESSURE
+from hydro_rig_sim.errors import BagError
 
 
 def _default_bag_name() -> str:
@@ -57,15 +58,16 @@ def add_record_parser(subparsers):
 
 
 def cmd_record(args) -> int:
-    from .recorder import Recorder
-    from .storage import recover_bag
-
     if args.recover:
+        from .recovery import recover_bag
+
         counts = recover_bag(args.recover)
         total = sum(counts.values())
         print(f'recovered {args.recover}: {total} messages on {len(counts)} topics; '
               'original kept as *.mcap.crashed')
         return 0
+    from .recorder import Recorder
+
     if args.queue_depth < 1:
         raise BagError('--queue-depth must be >= 1')
     out = Path(args.out or _default_bag_name())
@@ -100,7 +102,7 @@ def add_plot_parser(subparsers):
                    help='only these topics (e.g. sensors/p_a ground_truth/p_a)')
     p.add_argument('--ambient', type=float, metavar='PA',
                    help='ambient pressure subtracted from bag pressures (default: from the bag, '
-                        'else 101325)')
+                        f'else {ATMOSPHERIC_PRESSURE:g})')
     p.add_argument('--title', help='figure title')
     p.set_defaults(func=cmd_plot)
     return p

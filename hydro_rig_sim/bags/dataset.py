@@ -31,7 +31,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-from .storage import BagError, check_output_dir
+from hydro_rig_sim.errors import BagError
+
+from .storage import check_output_dir
 
 SUPPLY_KEYS = ('supply', 'prv', 'prv_setpoint')
 

@@ -17,10 +17,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
+from hydro_rig_sim.constants import ATMOSPHERIC_PRESSURE
+
 from .storage import BagError, BagWriter, TopicSpec, canonical_cdr
 from .topics import CLOCK_TOPIC, DIAGNOSTICS_TOPIC, published_topics
-
-DEFAULT_AMBIENT_PRESSURE = 101325.0
 
 
 @dataclass
@@ -67,7 +67,7 @@ def write_offline_bag(out_dir: Path | str,
                       parameters: Mapping[str, float] | None = None,
                       sensor_parameters: Mapping[str, Any] | None = None,
                       sample_rate_hz: float = 1000.0,
-                      ambient_pressure: float = DEFAULT_AMBIENT_PRESSURE,
+                      ambient_pressure: float = ATMOSPHERIC_PRESSURE,
                       namespace: str = '/',
                       ground_truth: bool = True,
                       clock: bool = True,
@@ -100,7 +100,7 @@ def write_offline_bag(out_dir: Path | str,
             raise BagError('no duration given and the emulator has no scenario duration')
     if not (duration > 0 and math.isfinite(duration)):
         raise BagError(f'duration must be > 0 s (got {duration})')
-    rate = float(getattr(emu, 'sample_rate_hz', sample_rate_hz))
+    rate = 1e9 / emu.period_ns   # the emulator's tick rate: what its stamps advance by
     n_ticks = int(round(duration * rate))
 
     topics = published_topics(ground_truth=ground_truth, diagnostics=diagnostics, clock=clock)

@@ -2,8 +2,8 @@
 
 Loads a bag or a simulate CSV and draws it with hydro_rig_sim.plotting (the paper's layout,
 sensors and ground truth overlaid). The bag holds absolute pressures (FluidPressure, Pa), the plot
-shows gauge = absolute - ambient (101325 Pa unless the bag's custom data says otherwise), as the
-axis label states. From the simulate CSV (``t,x,v,p_a,p_b,q_a,q_b,p_prv,u_bdcv``, SI, gauge)
+shows gauge = absolute - ambient (constants.ATMOSPHERIC_PRESSURE unless the bag's custom data
+says otherwise), as the axis label states. From the simulate CSV (``t,x,v,p_a,p_b,q_a,q_b,p_prv,u_bdcv``, SI, gauge)
 the columns are plotted as they are. matplotlib with the Agg backend (no display needed).
 """
 
@@ -14,11 +14,9 @@ from collections import defaultdict
 from pathlib import Path
 from typing import Sequence
 
+from hydro_rig_sim.constants import ATMOSPHERIC_PRESSURE
+from hydro_rig_sim.errors import BagError
 from hydro_rig_sim.plotting import KINDS, SIGNALS, plot_signals
-
-from .storage import BagError
-
-DEFAULT_AMBIENT = 101325.0
 
 
 def _classify(topic: str) -> tuple[str, str] | None:
@@ -66,7 +64,7 @@ def load_bag(path: Path | str, topics: Sequence[str] | None = None,
             amb = ambient
             if amb is None:
                 amb = float(bag_custom_data(path).get('hydro_rig_sim.ambient_pressure_pa',
-                                                      DEFAULT_AMBIENT))
+                                                      ATMOSPHERIC_PRESSURE))
             conns = [c for c in reader.connections
                      if _classify(c.topic) and _wanted(c.topic, topics)]
             if not conns:

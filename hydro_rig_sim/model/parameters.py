@@ -10,7 +10,10 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 
+from hydro_rig_sim.bounds import check_bounds
+from hydro_rig_sim.constants import ATMOSPHERIC_PRESSURE
 from hydro_rig_sim.errors import ParameterError
+from hydro_rig_sim.model.bulk_modulus import bulk_modulus as eq3_bulk_modulus
 
 
 POSITIVE = (0.0, math.inf, "()")        # (low, high, which ends are open or closed)
@@ -28,64 +31,74 @@ class RigParameters:
     """All parameters of the plant, the two valves and the integrator."""
 
     # --- Table I -----------------------------------------------------------
-    m: float = _p(20.0, "kg", "lumped mass of piston and load", "m")
-    L: float = _p(0.2, "m", "stroke length of the cylinder", "L")
-    B_A: float = _p(0.02 ** 2 * math.pi, "m^2", "piston area, chamber A (bore 40 mm)", "B_A")
+    m: float = _p(20.0, "kg", "lumped mass of piston and load", "m", bounds=(0.1, 1e4, "[]"))
+    L: float = _p(0.2, "m", "stroke length of the cylinder", "L", bounds=(0.01, 10.0, "[]"))
+    B_A: float = _p(0.02 ** 2 * math.pi, "m^2", "piston area, chamber A (bore 40 mm)", "B_A",
+                    bounds=(1e-6, 0.1, "[]"))
     B_B: float = _p((0.02 ** 2 - 0.0125 ** 2) * math.pi, "m^2",
-                    "annulus area, chamber B (rod 25 mm)", "B_B")
-    A_i: float = _p(0.0035 ** 2 * math.pi, "m^2", "pipe cross-section, both lines (7 mm bore)", "A_i")
-    l_A: float = _p(1.0, "m", "pipe length, port A", "l_A")
-    l_B: float = _p(2.0, "m", "pipe length, port B", "l_B")
+                    "annulus area, chamber B (rod 25 mm)", "B_B", bounds=(1e-6, 0.1, "[]"))
+    A_i: float = _p(0.0035 ** 2 * math.pi, "m^2", "pipe cross-section, both lines (7 mm bore)", "A_i",
+                    bounds=(1e-7, 1e-2, "[]"))
+    l_A: float = _p(1.0, "m", "pipe length, port A", "l_A", bounds=(0.01, 100.0, "[]"))
+    l_B: float = _p(2.0, "m", "pipe length, port B", "l_B", bounds=(0.01, 100.0, "[]"))
     c4: float = _p(700.0, "kg/s", "viscous friction coefficient, eq. (6)", "c4",
-                    bounds=NON_NEGATIVE)
+                    bounds=(0.0, 1e6, "[]"))
     c5: float = _p(800.0, "N", "Coulomb friction force, eq. (6) (Table I writes kg/s)", "c5",
-                    bounds=NON_NEGATIVE)
-    c6: float = _p(1.0e5, "s/m", "tanh sharpness of the Coulomb term, eq. (6)", "c6")
+                    bounds=(0.0, 1e5, "[]"))
+    c6: float = _p(1.0e5, "s/m", "tanh sharpness of the Coulomb term, eq. (6)", "c6",
+                    bounds=(1.0, 1e7, "[]"))
     lambda_A: float = _p(8.0409e7, "s^2/m^5",
                          "Darcy-Weisbach loss factor, line A incl. open BDCV, eq. (4) "
-                         "(Table I writes s/m^5; H in m of head needs s^2/m^5)", "lambda_A")
+                         "(Table I writes s/m^5; H in m of head needs s^2/m^5)", "lambda_A",
+                         bounds=(1e4, 1e13, "[]"))
     lambda_B: float = _p(1.6555e9, "s^2/m^5",
-                         "Darcy-Weisbach loss factor, line B incl. open BDCV, eq. (4)", "lambda_B")
-    g: float = _p(9.81, "m/s^2", "gravitational acceleration", "g")
-    rho: float = _p(880.0, "kg/m^3", "oil density", "rho")
+                         "Darcy-Weisbach loss factor, line B incl. open BDCV, eq. (4)", "lambda_B",
+                         bounds=(1e4, 1e13, "[]"))
+    g: float = _p(9.81, "m/s^2", "gravitational acceleration", "g", bounds=(1.0, 100.0, "[]"))
+    rho: float = _p(880.0, "kg/m^3", "oil density", "rho", bounds=(500.0, 2000.0, "[]"))
     P_t: float = _p(0.0, "Pa", "tank pressure (gauge), within [P_v, p_prv_max)", "P_t",
-                     bounds=None)
+                     bounds=(-ATMOSPHERIC_PRESSURE, 1e7, "[]"))
     beta: float = _p(0.5, "-", "restitution coefficient at the caps, eq. (7)", "beta",
                      source="Section III-D", bounds=(0.0, 1.0, "[]"))
 
     # --- not given by the paper: assumptions (see config/rig.yaml) ----------
     E_max: float = _p(1.8e9, "Pa", "upper bound of the bulk modulus, eq. (3)", "E_max",
+                      bounds=(1e8, 1e10, "[]"),
                       source="assumed: mineral oil, form of Jelali & Kroll (2003)")
     P_max: float = _p(2.8e7, "Pa", "reference (maximum) pressure of eq. (3)", "P_max",
+                      bounds=(1e6, 1e9, "[]"),
                       source="assumed: 280 bar rating, form of Jelali & Kroll (2003)")
     c1: float = _p(0.5, "-", "bulk modulus scale, eq. (3)", "c1", source="assumed, see P_max",
-                   bounds=None)    # c1, c2, c3: checked through E(P) > 0 in validate()
+                   bounds=(1e-3, 10.0, "[]"))    # c1-c3 also: E(P) > 0 in validate()
     c2: float = _p(90.0, "-", "bulk modulus pressure gain, eq. (3)", "c2",
-                   source="assumed, see P_max", bounds=None)
+                   source="assumed, see P_max", bounds=(0.0, 1e4, "[]"))
     c3: float = _p(3.0, "-", "bulk modulus offset, eq. (3); log is log10", "c3",
-                   source="assumed, see P_max", bounds=None)
+                   source="assumed, see P_max", bounds=(1e-3, 1e3, "[]"))
     alpha: float = _p(0.03, "m", "dead length added to both chambers (line volume A_i*l_A/B_A)",
-                      "alpha", source="assumed: port-A line volume expressed as chamber-A length")
+                      "alpha", source="assumed: port-A line volume expressed as chamber-A length",
+                      bounds=(1e-3, 1.0, "[]"))
 
     # --- own parameters ------------------------------------------------------
     P_v: float = _p(-1.0e5, "Pa", "cavitation floor (vapour pressure, gauge)", None,
                     source="assumed: about vapour pressure, 1.3 kPa absolute",
-                    bounds=(-101325.0, 0.0, "[)"))
+                    bounds=(-ATMOSPHERIC_PRESSURE, 0.0, "[)"))
     v_rest: float = _p(1.0e-3, "m/s", "rebound speed below which the piston is held at the cap",
                        None, source="numerical: bounce height v^2/2a is then below 1 nm",
-                       bounds=NON_NEGATIVE)
+                       bounds=(0.0, 0.1, "[]"))
     tau_prv: float = _p(0.02, "s", "PRV outlet pressure time constant (first-order lag)", None,
-                        live=True, source="assumed: direct-operated PRV, no overshoot")
+                        live=True, source="assumed: direct-operated PRV, no overshoot",
+                        bounds=(1e-4, 10.0, "[]"))
     p_prv_max: float = _p(6.0e6, "Pa", "PRV setpoint range upper end (gauge)", None, live=True,
-                          source="assumed: 60 bar adjustable range")
+                          source="assumed: 60 bar adjustable range", bounds=(1e4, 1e8, "[]"))
     tau_spool: float = _p(0.005, "s", "BDCV spool time constant (first-order lag)", None,
-                          live=True, source="assumed: servo-proportional valve class")
+                          live=True, source="assumed: servo-proportional valve class",
+                          bounds=(1e-4, 10.0, "[]"))
     spool_closed: float = _p(1.0e-3, "-", "spool opening abs(s) below which both BDCV ports are shut", None,
                              live=True, source="assumed: spool overlap, 0.1 % of stroke",
-                             bounds=(0.0, 1.0, "()"))
+                             bounds=(1e-6, 0.5, "[]"))
     dt: float = _p(2.0e-5, "s", "integration step (W-method, fixed)", None,
                    source="numerical: see benchmarks/bench_model.py",
-                   bounds=(0.0, 1e-4, "(]"))
+                   bounds=(1e-6, 1e-4, "[]"))
 
     # ------------------------------------------------------------------------
     @classmethod
@@ -126,18 +139,20 @@ class RigParameters:
                  f.metadata["live"], f.metadata["source"]) for f in dataclasses.fields(cls)]
 
     def bulk_modulus(self, p: float) -> float:
-        """Eq. (3): E(P) = c1 E_max log10(c2 P/P_max + c3) [Pa]."""
+        """Eq. (3) at gauge pressure p [Pa] (model/bulk_modulus.py); NaN where log10 is undefined."""
         arg = self.c2 * p / self.P_max + self.c3
-        return self.c1 * self.E_max * math.log10(arg) if arg > 0 else float("nan")
+        if not arg > 0:
+            return float("nan")
+        return float(eq3_bulk_modulus(float(p), self.c1, self.c2, self.c3, self.E_max, self.P_max))
 
     def validate(self) -> None:
-        """Raise ParameterError naming the first non-physical field."""
+        """Raise ParameterError naming the first non-physical field (its range, short numbers)."""
         for f in dataclasses.fields(self):
             if not math.isfinite(getattr(self, f.name)):
                 raise ParameterError(f"{f.name}: must be finite (got {getattr(self, f.name)})")
         for f in dataclasses.fields(self):
             if f.metadata["bounds"] is not None:
-                _check_bounds(f.name, getattr(self, f.name), *f.metadata["bounds"])
+                check_bounds(f.name, getattr(self, f.name), f.metadata["bounds"], f.metadata["unit"])
         _require("P_t", self.P_v <= self.P_t < self.p_prv_max,
                  "must be within [P_v, p_prv_max)", self.P_t)
         for p in (self.P_v, self.P_max):
@@ -145,13 +160,13 @@ class RigParameters:
             if not (e > 0):
                 raise ParameterError(
                     f"E(P): bulk modulus of eq. (3) must be positive over [P_v, P_max]; "
-                    f"E({p:g} Pa) = {e:g} Pa with c1={self.c1:g}, c2={self.c2:g}, "
-                    f"c3={self.c3:g}, E_max={self.E_max:g}")
+                    f"E({p:.3g} Pa) = {e:.3g} Pa with c1={self.c1:.3g}, c2={self.c2:.3g}, "
+                    f"c3={self.c3:.3g}, E_max={self.E_max:.3g}")
         # Explicit treatment of the oil springs needs omega*dt small (see integrator.py).
         omega = self.stiffest_mode()
         _require("dt", omega * self.dt <= 0.1,
-                 f"too large for the stiffest hydraulic mode ({omega:.0f} rad/s): need dt <= "
-                 f"{0.1 / omega:.2e} s (or a larger alpha)", self.dt)
+                 f"too large for the stiffest hydraulic mode ({omega:.3g} rad/s): need dt <= "
+                 f"{0.1 / omega:.3g} s (or a larger alpha, m or l_A/l_B)", self.dt)
 
     def stiffest_mode(self) -> float:
         """Upper estimate of the highest oil-spring frequency [rad/s] (chamber at its dead volume)."""
@@ -166,25 +181,13 @@ GEOMETRY_FIELDS = tuple(f.name for f in dataclasses.fields(RigParameters) if not
 
 def _as_float(name, value) -> float:
     if isinstance(value, bool):
-        raise ParameterError(f"{name}: must be a number (got {value!r})")
+        raise ParameterError(f"{name}: must be a number (got {value!r:.40})")
     try:
         return float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{name}: must be a number (got {value!r})") from None
-
-
-def _check_bounds(name, value, low, high, ends):
-    above = value > low if ends[0] == "(" else value >= low
-    below = value < high if ends[1] == ")" else value <= high
-    if above and below:
-        return
-    if high == math.inf:
-        what = f"must be {'>' if ends[0] == '(' else '>='} {low:g}"
-    else:
-        what = f"must be within {ends[0]}{low:g}, {high:g}{ends[1]}"
-    raise ParameterError(f"{name}: {what} (got {value:g})")
+    except (TypeError, ValueError, OverflowError):
+        raise ParameterError(f"{name}: must be a number (got {value!r:.40})") from None
 
 
 def _require(name, ok, what, value):
     if not ok:
-        raise ParameterError(f"{name}: {what} (got {value:g})")
+        raise ParameterError(f"{name}: {what} (got {value:.3g})")

@@ -37,18 +37,36 @@ def default_initial_state(params: RigParameters) -> RigState:
     return RigState(x=params.L)
 
 
+#: Largest piston speed of an initial state [m/s]: industrial cylinders run below about 1 m/s.
+V_MAX = 10.0
+#: Largest mean line velocity of an initial flow [m/s] (|Q| <= A_i V_LINE_MAX); oil lines are
+#: sized for a few m/s.
+V_LINE_MAX = 100.0
+
+
 def check_state(state: RigState, params: RigParameters) -> None:
+    """Refuse an initial state that is not physical, with a one-line ParameterError.
+
+    x in [0, L]; p_a, p_b, p_prv in [P_v, P_max] (gauge; P_max is eq. (3)'s reference pressure,
+    the rating of the circuit); |v| <= V_MAX; |q_a|, |q_b| <= A_i V_LINE_MAX; spool in [-1, 1].
+    """
     values = np.asarray(state, dtype=float)
     for name, value in zip(RigState._fields, values):
         if not np.isfinite(value):
-            raise ParameterError(f"initial state {name}: must be finite (got {value})")
-    if not 0.0 <= state.x <= params.L:
-        raise ParameterError(f"initial state x: must be within [0, L={params.L:g}] m (got {state.x:g})")
-    for name in ("p_a", "p_b", "p_prv"):
-        if getattr(state, name) < params.P_v:
-            raise ParameterError(f"initial state {name}: below the cavitation floor P_v={params.P_v:g} Pa")
-    if abs(state.spool) > 1.0:
-        raise ParameterError(f"initial state spool: must be within [-1, 1] (got {state.spool:g})")
+            raise ParameterError(f'initial state {name}: must be finite (got {value})')
+    q_max = params.A_i * V_LINE_MAX
+    limits = {'x': (0.0, params.L, f'[0, L={params.L:.3g}] m'),
+              'v': (-V_MAX, V_MAX, f'[-{V_MAX:g}, {V_MAX:g}] m/s'),
+              'q_a': (-q_max, q_max, f'[-{q_max:.3g}, {q_max:.3g}] m^3/s (A_i x {V_LINE_MAX:g} m/s)'),
+              'q_b': (-q_max, q_max, f'[-{q_max:.3g}, {q_max:.3g}] m^3/s (A_i x {V_LINE_MAX:g} m/s)'),
+              'spool': (-1.0, 1.0, '[-1, 1]')}
+    for name in ('p_a', 'p_b', 'p_prv'):
+        limits[name] = (params.P_v, params.P_max,
+                        f'[P_v={params.P_v:.3g}, P_max={params.P_max:.3g}] Pa gauge')
+    for name, (low, high, text) in limits.items():
+        value = getattr(state, name)
+        if not low <= value <= high:
+            raise ParameterError(f'initial state {name}: must be within {text} (got {value:.3g})')
 
 
 class Rig:
