@@ -146,3 +146,19 @@ def test_parallel_run_with_progress_bar_from_a_cli_process(tmp_path):
     assert r.returncode == 0, r.stderr
     assert '2/2' in r.stderr                 # tqdm
     assert (tmp_path / 'p' / 'case_0001' / 'metadata.yaml').exists()
+
+
+def test_dataset_honours_rate(tmp_path):
+    """Every case of a dataset is sampled at --rate (the gap write_offline_bag had)."""
+    parser = _simulate_parser()
+    args = parser.parse_args(['simulate', '--scenario', 'paper', '--bag', str(tmp_path / 'ds'),
+                              '--duration', '0.1', '--seeds', '0-1', '--rate', '200',
+                              '--jobs', '1'])
+    assert simulate_to_bags(args) == 0
+    with open(tmp_path / 'ds' / 'index.csv', newline='') as f:
+        rows = list(csv.DictReader(f))
+    assert [int(r['ticks']) for r in rows] == [20, 20]
+    for row in rows:
+        with Reader(tmp_path / 'ds' / row['bag']) as reader:
+            stamps = [t for c, t, _ in reader.messages() if c.topic == '/sensors/p_a']
+        assert stamps == [k * 5_000_000 for k in range(1, 21)]

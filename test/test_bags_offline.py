@@ -224,3 +224,35 @@ def test_bad_input(tmp_path):
     with pytest.raises(BagError, match='duration'):
         write_offline_bag(tmp_path / 'neg', 'paper', duration=-1.0)
     assert not (tmp_path / 'neg').exists()
+
+
+def _stamps_per_topic(path):
+    stamps = {}
+    with Reader(path) as reader:
+        for conn, t, _raw in reader.messages():
+            stamps.setdefault(conn.topic, []).append(t)
+    return stamps
+
+
+@pytest.mark.parametrize('rate', [500.0, 250.0])
+def test_simulate_bag_honours_rate(tmp_path, rate):
+    """``simulate --bag DIR --rate 500``: duration * 500 samples, 2 ms apart, metadata says so.
+
+    Before: the rate never reached the emulator's tick count; 0.4 s at 500 Hz wrote 0.8 s of
+    samples and the metadata said 1000 Hz.
+    """
+    from hydro_rig_sim.cli import main
+
+    duration = 0.4
+    out = tmp_path / 'bag'
+    assert main(['simulate', '--bag', str(out), '--duration', str(duration),
+                 '--rate', str(rate)]) == 0
+    n = round(duration * rate)
+    period_ns = round(1e9 / rate)
+    stamps = _stamps_per_topic(out)
+    assert set(stamps) == set(_published())
+    for topic, ts in stamps.items():
+        assert ts == [k * period_ns for k in range(1, n + 1)], topic
+    custom = _metadata(out)['custom_data']
+    assert float(custom['hydro_rig_sim.sample_rate_hz']) == rate
+    assert float(custom['hydro_rig_sim.duration_s']) == duration

@@ -1,5 +1,7 @@
 """The integrator against the stiff reference, its order, and the Rig facade."""
+import dataclasses
 import math
+import re
 
 import numpy as np
 import pytest
@@ -90,8 +92,8 @@ def test_non_finite_state_raises_and_keeps_last_finite_state():
 
 @pytest.mark.parametrize("change, field", [
     ({"m": 0.0}, "m"), ({"L": -0.2}, "L"), ({"beta": 1.5}, "beta"), ({"beta": -0.1}, "beta"),
-    ({"B_A": -1e-3}, "B_A"), ({"A_i": 0.0}, "A_i"), ({"c3": 0.5}, "E(P)"), ({"c1": -0.5}, "E(P)"),
-    ({"rho": float("nan")}, "rho"), ({"dt": 1e-3}, "dt"), ({"alpha": 1e-6}, "dt"),
+    ({"B_A": -1e-3}, "B_A"), ({"A_i": 0.0}, "A_i"), ({"c3": 0.5}, "E(P)"), ({"c1": -0.5}, "c1"),
+    ({"rho": float("nan")}, "rho"), ({"dt": 1e-3}, "dt"), ({"alpha": 1e-6}, "alpha"), ({"alpha": 1e-3}, "dt"),
     ({"P_v": -2e5}, "P_v"), ({"nonsense": 1.0}, "nonsense"), ({"m": "heavy"}, "m"),
 ])
 def test_non_physical_parameters_are_rejected_by_name(change, field):
@@ -112,3 +114,78 @@ def test_bulk_modulus_is_eq3_and_positive_over_range():
 def test_initial_state_outside_stroke_rejected():
     with pytest.raises(ParameterError, match="x: must be within"):
         Rig(P, RigState(x=0.5))
+
+
+FIELDS = [f.name for f in dataclasses.fields(RigParameters)]
+
+
+@pytest.mark.parametrize("name", FIELDS)
+def test_every_parameter_has_a_finite_physical_range_holding_its_default(name):
+    low, high, ends = dataclasses.fields(RigParameters)[FIELDS.index(name)].metadata["bounds"]
+    assert math.isfinite(low) and math.isfinite(high) and low < high
+    assert low <= getattr(P, name) <= high
+    # just outside either end: refused, naming the field, with a short number
+    for bad in (low - max(abs(low), 1.0) * 1e-3, high + max(abs(high), 1.0) * 1e-3,
+                5e-324 if low > 0 else None, 1e300):
+        if bad is None:
+            continue
+        with pytest.raises(ParameterError) as info:
+            RigParameters.from_mapping({name: bad})
+        message = str(info.value)
+        assert message.startswith(f"{name}:") and "\n" not in message
+        assert len(message) < 160 and not re.search(r"\d{8}", message)
+
+
+@pytest.mark.parametrize("name", ["tau_prv", "tau_spool", "spool_closed", "p_prv_max"])
+def test_denormal_valve_parameters_are_refused(name):
+    # accepted before: a 5e-324 s valve lag or a 5e-324 Pa setpoint range is meaningless
+    with pytest.raises(ParameterError, match=rf"^{name}: must be within \["):
+        RigParameters.from_mapping({name: 5e-324})
+
+
+def test_tiny_mass_names_the_mass_with_a_short_number():
+    # was refused naming plant.dt and a 300-digit number
+    with pytest.raises(ParameterError) as info:
+        RigParameters.from_mapping({"m": 1e-300})
+    assert str(info.value) == "m: must be within [0.1, 1e+04] kg (got 1e-300)"
+
+
+def test_bulk_modulus_has_one_implementation(monkeypatch):
+    """RigParameters.bulk_modulus evaluates eq. (3) through model/bulk_modulus.py."""
+    import hydro_rig_sim.model.parameters as parameters
+    calls = []
+
+    def fake(p, c1, c2, c3, e_max, p_max):
+        calls.append((p, c1, c2, c3, e_max, p_max))
+        return 1.25e9
+
+    monkeypatch.setattr(parameters, "eq3_bulk_modulus", fake)
+    assert P.bulk_modulus(5e5) == 1.25e9
+    assert calls == [(5e5, P.c1, P.c2, P.c3, P.E_max, P.P_max)]
+
+
+@pytest.mark.parametrize("state, field", [
+    (RigState(x=0.1, p_a=1e12, v=1e6), "v"),     # accepted before; the summary printed NaN
+    (RigState(x=0.1, p_a=1e12), "p_a"),
+    (RigState(x=0.1, p_b=P.P_max * 1.01), "p_b"),
+    (RigState(x=0.1, p_prv=-2e5), "p_prv"),
+    (RigState(x=0.1, v=-10.5), "v"),
+    (RigState(x=0.1, q_a=P.A_i * 101), "q_a"),
+    (RigState(x=0.1, q_b=-P.A_i * 101), "q_b"),
+    (RigState(x=0.1, spool=1.5), "spool"),
+    (RigState(x=-1e-9), "x"),
+])
+def test_non_physical_initial_states_are_refused_by_name(state, field):
+    with pytest.raises(ParameterError) as info:
+        Rig(P, state)
+    message = str(info.value)
+    assert message.startswith(f"initial state {field}: must be within") and "\n" not in message
+
+
+def test_initial_states_at_the_bounds_are_accepted_and_integrate_finitely():
+    for state in (RigState(x=0.0, p_a=P.P_max, p_b=P.P_v, p_prv=P.P_max, v=10.0,
+                           q_a=P.A_i * 100, q_b=-P.A_i * 100, spool=-1.0),
+                  RigState(x=P.L, p_a=P.P_v, p_b=P.P_max, v=-10.0, spool=1.0)):
+        rig = Rig(P, state)
+        rig.advance(0.05, 0.0, 0.0)
+        assert np.all(np.isfinite(rig.raw_state)) and 0.0 <= rig.state.x <= P.L

@@ -7,6 +7,8 @@ import pytest
 
 from hydro_rig_sim.errors import HydroRigError, ParameterError
 from hydro_rig_sim.sensors import (
+    BANDWIDTH_MAX_HZ,
+    DECIMATION_MAX,
     PRESSURE_BANDWIDTH_HZ,
     SensorBank,
     SensorParameters,
@@ -56,10 +58,10 @@ def test_default_sensor_set_and_values():
         assert math.isfinite(p.bandwidth_hz) and p.bandwidth_hz > 0
 
 
-def test_defaults_are_ideal_sensor_and_metadata():
+def test_defaults_are_near_ideal_sensor_and_metadata():
     p = SensorParameters()
     assert p.decimation == 1 and p.noise_sigma == 0 and p.quantization == 0
-    assert p.range_min == -math.inf and p.range_max == math.inf and p.bandwidth_hz == math.inf
+    assert p.range_min == -1e9 and p.range_max == 1e9 and p.bandwidth_hz == BANDWIDTH_MAX_HZ
     desc = SensorParameters.describe()
     assert [d[0] for d in desc] == list(p.as_dict())
     assert all(unit and text for _, unit, text in desc)
@@ -118,7 +120,7 @@ def test_saturation_at_both_range_ends():
     hi = [bank.sample(k, {"s": 50.0})["s"] for k in range(200)]
     lo = [bank.sample(k, {"s": -50.0})["s"] for k in range(200, 400)]
     assert all(v == 2.0 for v in hi)
-    # the filter is off (inf bandwidth), so the jump to -50 saturates immediately
+    # the default bandwidth is a pass-through, so the jump to -50 saturates immediately
     assert all(v == -1.0 for v in lo)
     # near the limit the noise is clipped on one side only
     near = np.array(run(bank, 2000, {"s": 2.0})["s"])
@@ -144,20 +146,21 @@ def is_multiple(v, q):
 
 def test_quantization_step():
     q = 0.25
-    p = SensorParameters(noise_sigma=3.0, quantization=q)
+    p = SensorParameters(noise_sigma=3.0, quantization=q, range_min=-1e3, range_max=1e3)
     bank = SensorBank({"s": p}, 1000.0, seed=9)
     x = run(bank, 3000, {"s": 1.37})["s"]
     assert all(is_multiple(v, q) for v in x)
     assert len(set(x)) > 20  # noise spreads over many codes
     # without noise: rounds to the nearest multiple
-    bank = SensorBank({"s": SensorParameters(quantization=q)}, 1000.0, seed=9)
+    bank = SensorBank({"s": SensorParameters(quantization=q, range_min=-1e3, range_max=1e3)},
+                      1000.0, seed=9)
     for k, (u, expect) in enumerate([(1.37, 1.25), (1.38, 1.5), (-0.2, -0.25), (0.1, 0.0)]):
         bank.reset()
         assert bank.sample(k, {"s": u})["s"] == expect
 
 
 def test_quantization_stays_inside_range_when_ends_are_not_multiples():
-    p = SensorParameters(noise_sigma=0.5, quantization=0.3, range_min=-1.0, range_max=1.0)
+    p = SensorParameters(noise_sigma=0.15, quantization=0.3, range_min=-1.0, range_max=1.0)
     bank = SensorBank({"s": p}, 1000.0, seed=4)
     x = run(bank, 1000, {"s": 0.95})["s"] + run(bank, 1000, {"s": -0.95})["s"]
     assert all(-1.0 <= v <= 1.0 and is_multiple(v, 0.3) for v in x)
@@ -208,8 +211,11 @@ def test_filter_initialises_to_first_input_no_startup_transient():
     assert bank.sample(0, {"s": -7.0}) == {"s": -7.0}
 
 
-def test_infinite_bandwidth_means_no_filter():
-    bank = SensorBank({"s": SensorParameters(bandwidth_hz=math.inf)}, 1000.0, seed=0)
+@pytest.mark.parametrize("rate", [1.0, 1000.0, 1e5])
+def test_highest_bandwidth_is_a_pass_through_at_every_tick_rate(rate):
+    # 1 - exp(-2 pi f_c dt) rounds to 1 for f_c = BANDWIDTH_MAX_HZ and dt >= 1e-5 s
+    assert math.exp(-2 * math.pi * BANDWIDTH_MAX_HZ / 1e5) < 2.0 ** -53
+    bank = SensorBank({"s": SensorParameters(bandwidth_hz=BANDWIDTH_MAX_HZ)}, rate, seed=0)
     bank.sample(0, {"s": 0.0})
     assert bank.sample(1, {"s": 1.0}) == {"s": 1.0}
 
@@ -358,6 +364,21 @@ def test_set_parameters_rejects_unknown_name_and_wrong_type():
     ("bandwidth_hz", -1.0),
     ("bandwidth_hz", math.nan),
     ("noise_sigma", "1.0"),
+    # accepted before, then sigma^2 overflowed in the tick (1.4e154^2 > 1.8e308)
+    ("noise_sigma", 1.4e154),
+    ("noise_sigma", 0.25),          # more than 10 % of the span (2)
+    # overflowed inside validate() (range_max / q)
+    ("quantization", 5e-324),
+    ("quantization", 0.6),          # coarser than a quarter of the span
+    ("bandwidth_hz", 5e-324),
+    ("bandwidth_hz", math.inf),
+    ("bandwidth_hz", 2 * BANDWIDTH_MAX_HZ),
+    ("range_max", math.inf),
+    ("range_min", -math.inf),
+    ("range_max", 1e300),
+    ("bias", 5.0),                  # offset beyond the span
+    ("decimation", DECIMATION_MAX + 1),
+    ("decimation", 1e300),
 ])
 def test_invalid_parameters_name_the_field(field, value):
     kwargs = {"range_min": -1.0, "range_max": 1.0}
@@ -372,17 +393,61 @@ def test_invalid_parameters_name_the_field(field, value):
 
 def test_validation_message_format():
     with pytest.raises(ValueError) as e:
-        SensorParameters(noise_sigma=math.nan)
-    assert str(e.value) == "noise_sigma: must be >= 0 and finite (got nan)"
+        SensorParameters(noise_sigma=math.nan, range_min=-1.0, range_max=1.0)
+    assert str(e.value) == ("noise_sigma: must be within [0, 0.1] x span (2) = [0, 0.2] "
+                            "(got nan)")
+    with pytest.raises(ValueError) as e:
+        SensorParameters(bandwidth_hz=5e-324)
+    assert str(e.value) == "bandwidth_hz: must be within [0.001, 1e+06] Hz (got 4.94e-324)"
     # the CLI / node report HydroRigError as one line without a traceback
     assert isinstance(e.value, ParameterError) and isinstance(e.value, HydroRigError)
     assert "\n" not in str(e.value)
 
 
-def test_quantization_must_fit_in_range():
+def test_quantization_is_a_fraction_of_the_span():
     with pytest.raises(ValueError, match="^quantization: "):
-        SensorParameters(quantization=1.0, range_min=0.2, range_max=0.8)
-    SensorParameters(quantization=1.0, range_min=0.2, range_max=1.8).validate()
+        SensorParameters(quantization=0.2, range_min=0.2, range_max=0.8)
+    SensorParameters(quantization=0.15, range_min=0.2, range_max=0.8).validate()
+    with pytest.raises(ValueError, match="^quantization: "):
+        SensorParameters(quantization=0.6e-10, range_min=0.2, range_max=0.8)  # < span / 2^32
+
+
+@pytest.mark.parametrize("sensor,field,value", [
+    ("p_a", "range_min", -2e5),      # below absolute vacuum
+    ("p_b", "range_max", 1e9),       # 10 kbar
+    ("p_prv", "range_max", -1e5 + 10.0),   # span below 10 mbar
+    ("q_a", "range_min", -1.0),      # 60 000 l/min
+    ("q_b", "range_max", 1e5),       # a pressure range on a flow meter
+])
+def test_rig_sensors_have_the_range_limits_of_their_kind(sensor, field, value):
+    d = default_sensor_parameters()
+    # noise and ADC off, so that only the range itself is out of bounds
+    p = d[sensor].replace(noise_sigma=0.0, quantization=0.0, **{field: value})
+    with pytest.raises(ParameterError, match=rf"^{sensor}\.{field}: "):
+        SensorBank({sensor: p}, 1000.0, seed=0)
+    bank = SensorBank(d, 1000.0, seed=0)
+    with pytest.raises(ParameterError, match=rf"^{sensor}\.{field}: "):
+        bank.set_parameters(sensor, p)
+    assert bank.parameters[sensor] == d[sensor]   # refused: nothing changed
+    with pytest.raises(ParameterError, match=rf"^{field}: "):
+        SensorParameters.from_mapping({field: value}, base=p, kind=_kind(sensor))
+
+
+def _kind(sensor):
+    return "pressure" if sensor.startswith("p_") else "flow"
+
+
+def test_ranges_accessor_bounds_every_field_finitely():
+    for kind in ("pressure", "flow", "signal"):
+        ranges = SensorParameters.ranges(kind)
+        assert list(ranges) == list(SensorParameters().as_dict())
+        for low, high in ranges.values():
+            assert math.isfinite(low) and math.isfinite(high) and low < high
+    assert SensorParameters.ranges("pressure")["range_min"] == (-101325.0, 1e8)
+    d = default_sensor_parameters()
+    for name, p in d.items():
+        for field, (low, high) in SensorParameters.ranges(_kind(name)).items():
+            assert low <= getattr(p, field) <= high
 
 
 def test_from_mapping_and_replace():
