@@ -1,8 +1,23 @@
 """User-facing errors: each carries a one-line message naming what is wrong."""
 
 
+#: Longest message kept; the rest (e.g. a pasted value) is cut with '...'.
+MAX_MESSAGE = 400
+
+
 class HydroRigError(Exception):
-    """Base of the errors the CLI and node report as one line, without a traceback."""
+    """Base of the errors the CLI and node report as one line, without a traceback.
+
+    The message is made one line here, whatever text it quotes (a YAML key with a newline, a
+    long value): runs of whitespace become one space, and it is cut at MAX_MESSAGE characters.
+    """
+
+    def __init__(self, message='', *args):
+        """Store ``message`` as one line of at most MAX_MESSAGE characters."""
+        text = ' '.join(str(message).split())
+        if len(text) > MAX_MESSAGE:
+            text = text[:MAX_MESSAGE - 3] + '...'
+        super().__init__(text, *args)
 
 
 class ParameterError(HydroRigError, ValueError):
