@@ -10,11 +10,15 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 
+from hydro_rig_sim.constants import ATMOSPHERIC_PRESSURE
 from hydro_rig_sim.errors import ParameterError
 
 
 POSITIVE = (0.0, math.inf, "()")        # (low, high, which ends are open or closed)
 NON_NEGATIVE = (0.0, math.inf, "[)")
+LEE_1977 = ("empirical formula of Lee (1977) as given in Jelali & Kroll, Hydraulic "
+            "Servo-systems (2003), eq. 3.21")
+PRV_LAG, PRV_DYNAMIC = 0, 1     # values of prv_model
 
 
 def _p(default, unit, description, symbol=None, live=False, source="Table I", bounds=POSITIVE):
@@ -55,15 +59,15 @@ class RigParameters:
 
     # --- not given by the paper: assumptions (see config/rig.yaml) ----------
     E_max: float = _p(1.8e9, "Pa", "upper bound of the bulk modulus, eq. (3)", "E_max",
-                      source="assumed: mineral oil, form of Jelali & Kroll (2003)")
+                      source=LEE_1977)
     P_max: float = _p(2.8e7, "Pa", "reference (maximum) pressure of eq. (3)", "P_max",
-                      source="assumed: 280 bar rating, form of Jelali & Kroll (2003)")
-    c1: float = _p(0.5, "-", "bulk modulus scale, eq. (3)", "c1", source="assumed, see P_max",
+                      source=LEE_1977)
+    c1: float = _p(0.5, "-", "bulk modulus scale, eq. (3)", "c1", source=LEE_1977,
                    bounds=None)    # c1, c2, c3: checked through E(P) > 0 in validate()
     c2: float = _p(90.0, "-", "bulk modulus pressure gain, eq. (3)", "c2",
-                   source="assumed, see P_max", bounds=None)
-    c3: float = _p(3.0, "-", "bulk modulus offset, eq. (3); log is log10", "c3",
-                   source="assumed, see P_max", bounds=None)
+                   source=LEE_1977, bounds=None)
+    c3: float = _p(3.0, "-", "bulk modulus offset, eq. (3); log is log10 (E(P_max) = 0.98 E_max; "
+                   "with ln it would be 2.27 E_max)", "c3", source=LEE_1977, bounds=None)
     alpha: float = _p(0.03, "m", "dead length added to both chambers (line volume A_i*l_A/B_A)",
                       "alpha", source="assumed: port-A line volume expressed as chamber-A length")
 
@@ -86,6 +90,58 @@ class RigParameters:
     dt: float = _p(2.0e-5, "s", "integration step (W-method, fixed)", None,
                    source="numerical: see benchmarks/bench_model.py",
                    bounds=(0.0, 1e-4, "(]"))
+
+
+    # --- issue 10: entrained air, dynamic PRV (appended; see README "The model") ----
+    air_fraction: float = _p(
+        0.0, "-", "entrained free-air volume fraction V_g/(V_g+V_l) at atmospheric pressure, "
+        "mixed into eq. (3)'s E(P) in every volume; 0 = the paper's model", None,
+        source="assumed; liquid-gas mixture of Simscape's Hydraulic Fluid block / Jelali & "
+        "Kroll (2003) sec. 3.1", bounds=(0.0, 0.5, "[]"))
+    air_polytropic_index: float = _p(
+        1.4, "-", "polytropic index n of the entrained air (1 isothermal, 1.4 adiabatic)", None,
+        source="assumed: adiabatic, the oscillations are fast (tens of Hz)",
+        bounds=(1.0, 1.4, "[]"))
+    prv_model: float = _p(
+        0.0, "-", "PRV model: 0 = lag (first-order lag of the setpoint, tau_prv), 1 = dynamic "
+        "(spool mass-spring-damper, metering flow, outlet volume; ROS prv.model: lag|dynamic)",
+        None, source="own", bounds=(0.0, 1.0, "[]"))
+    prv_p_in: float = _p(
+        3.0e6, "Pa", "PRV inlet (pump line) pressure, constant, gauge", None,
+        source="assumed: 30 bar pump relief setting (the paper: nearly constant)")
+    prv_mass: float = _p(
+        0.04, "kg", "moving mass of the PRV spool and solenoid armature", None,
+        source="assumed: NG6 direct-operated proportional PRV (datasheet class)")
+    prv_area: float = _p(
+        2.827e-5, "m^2", "spool end area on which P_PRV acts against the solenoid force "
+        "(6 mm spool)", None, source="assumed: NG6 spool diameter 6 mm")
+    prv_spring: float = _p(
+        5.0e3, "N/m", "spool spring rate about the null (sets the droop k x / A)", None,
+        source="assumed: Jelali & Kroll (2003) ch. 4 valve model; 0.5 bar droop at 17 l/min",
+        bounds=NON_NEGATIVE)
+    prv_damping: float = _p(
+        60.0, "N s/m", "viscous damping of the spool (damping orifice and annulus)", None,
+        source="assumed: well damped (see README 'Dynamic PRV' for the lightly damped set)",
+        bounds=NON_NEGATIVE)
+    prv_width: float = _p(
+        3.0e-3, "m", "metering-edge width (area gradient) of both edges, P->A and A->T", None,
+        source="assumed: notched 6 mm spool, a sixth of the circumference")
+    prv_c_q: float = _p(
+        0.67, "-", "discharge coefficient C_q of the metering edges", None,
+        source="Hopsan valve components' default C_q", bounds=(0.0, 1.0, "(]"))
+    prv_x_max: float = _p(
+        1.0e-3, "m", "spool travel to the end stops; the edges are fully open there", None,
+        source="assumed: NG6 valve class, +-1 mm")
+    prv_volume: float = _p(
+        2.0e-5, "m^3", "oil volume between PRV outlet and BDCV (V_o)", None,
+        source="assumed: 0.3 m of the 7 mm line + valve bodies")
+    prv_bleed: float = _p(
+        1.0e-12, "m^3/(s Pa)", "laminar bleed (pilot drain, leakage) of the outlet to the tank",
+        None, source="assumed: 0.07 l/min at 11 bar", bounds=NON_NEGATIVE)
+    prv_dp_laminar: float = _p(
+        1.0e4, "Pa", "pressure drop below which the metering-edge flow turns laminar "
+        "(regularises the square root at zero drop)", None,
+        source="numerical: 0.1 bar, 1 % of the operating drop")
 
     # ------------------------------------------------------------------------
     @classmethod
@@ -130,6 +186,12 @@ class RigParameters:
         arg = self.c2 * p / self.P_max + self.c3
         return self.c1 * self.E_max * math.log10(arg) if arg > 0 else float("nan")
 
+    def effective_bulk_modulus(self, p: float) -> float:
+        """E(P) of eq. (3) with the entrained air mixed in (model/entrained_air.py) [Pa]."""
+        from hydro_rig_sim.model.entrained_air import mixture_bulk_modulus
+        return float(mixture_bulk_modulus(self.bulk_modulus(p), p, self.air_fraction,
+                                          self.air_polytropic_index))
+
     def validate(self) -> None:
         """Raise ParameterError naming the first non-physical field."""
         for f in dataclasses.fields(self):
@@ -147,6 +209,10 @@ class RigParameters:
                     f"E(P): bulk modulus of eq. (3) must be positive over [P_v, P_max]; "
                     f"E({p:g} Pa) = {e:g} Pa with c1={self.c1:g}, c2={self.c2:g}, "
                     f"c3={self.c3:g}, E_max={self.E_max:g}")
+        _require("prv_model", self.prv_model in (PRV_LAG, PRV_DYNAMIC),
+                 "must be 0 (lag) or 1 (dynamic)", self.prv_model)
+        _require("P_v", self.air_fraction == 0.0 or self.P_v > -ATMOSPHERIC_PRESSURE,
+                 "must be above -1 atm (absolute 0) with entrained air", self.P_v)
         # Explicit treatment of the oil springs needs omega*dt small (see integrator.py).
         omega = self.stiffest_mode()
         _require("dt", omega * self.dt <= 0.1,
@@ -158,6 +224,8 @@ class RigParameters:
         e_hi = max(self.bulk_modulus(self.P_max), self.bulk_modulus(self.P_v))
         mech = e_hi * max(self.B_A, self.B_B) / (self.alpha * self.m)
         pipe = e_hi * self.A_i / (self.alpha * min(self.B_A, self.B_B) * self.rho * min(self.l_A, self.l_B))
+        if self.prv_model == PRV_DYNAMIC:       # the line against the PRV outlet volume V_o
+            pipe += e_hi * self.A_i / (self.prv_volume * self.rho * min(self.l_A, self.l_B))
         return math.sqrt(mech + pipe)
 
 

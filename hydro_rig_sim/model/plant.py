@@ -9,6 +9,8 @@ State vector y (SI, gauge pressures):
     5 Q_B    flow out of chamber B [m^3/s]
     6 P_s    PRV outlet (supply) pressure [Pa]
     7 s      BDCV spool position [-]
+    8 x_prv  PRV spool position [m] (dynamic PRV only; constant with the lag)
+    9 v_prv  PRV spool velocity [m/s]
 Contact mode: FREE, or held at a cap (x fixed, v = 0) after the bouncing has died out.
 """
 from __future__ import annotations
@@ -21,12 +23,16 @@ from numba import njit
 
 from hydro_rig_sim.model.bulk_modulus import bulk_modulus
 from hydro_rig_sim.model.chamber import physical_pressure, pressure_derivative
+from hydro_rig_sim.model.entrained_air import mixture_bulk_modulus
 from hydro_rig_sim.model.pipe import flow_rate_derivative, flow_rate_stiffness
 from hydro_rig_sim.model.piston import acceleration, friction_stiffness, hydraulic_force
+from hydro_rig_sim.model.prv import (metering_conductance, metering_flow,
+                                     outlet_pressure_derivative, spool_acceleration,
+                                     spool_damping_rate)
 from hydro_rig_sim.model.valves import lag_derivative, port_pressures, throttled_loss
 
-X, V, PA, PB, QA, QB, PS, S = range(8)
-N_STATES = 8
+X, V, PA, PB, QA, QB, PS, S, XV, VV = range(10)
+N_STATES = 10
 
 
 class Contact(IntEnum):
@@ -64,6 +70,20 @@ class Coefficients(NamedTuple):
     tau_prv: float
     tau_spool: float
     spool_closed: float
+    air_fraction: float
+    air_polytropic_index: float
+    prv_model: float
+    prv_p_in: float
+    prv_mass: float
+    prv_area: float
+    prv_spring: float
+    prv_damping: float
+    prv_width: float
+    prv_c_q: float
+    prv_x_max: float
+    prv_volume: float
+    prv_bleed: float
+    prv_dp_laminar: float
 
     @classmethod
     def from_parameters(cls, p) -> "Coefficients":
@@ -73,6 +93,27 @@ class Coefficients(NamedTuple):
 @njit(cache=True)
 def ports_open(spool, c):
     return abs(spool) >= c.spool_closed
+
+
+@njit(cache=True)
+def modulus(p, c):
+    """Effective bulk modulus at physical pressure p [Pa]: eq. (3) with entrained air."""
+    return mixture_bulk_modulus(bulk_modulus(p, c.c1, c.c2, c.c3, c.E_max, c.P_max), p,
+                                c.air_fraction, c.air_polytropic_index)
+
+
+@njit(cache=True)
+def supply_pressure(y, c):
+    """P_s of eq. (1) [Pa]: the lag's state, or the dynamic PRV's outlet pressure (floored)."""
+    return y[PS] if c.prv_model == 0.0 else physical_pressure(y[PS], c.P_v)
+
+
+@njit(cache=True)
+def supply_draw(y, c):
+    """Flow drawn from the PRV outlet by the BDCV [m^3/s]: Q_A forward, -Q_B reversed."""
+    if not ports_open(y[S], c):
+        return 0.0
+    return y[QA] if y[S] >= 0.0 else -y[QB]
 
 
 @njit(cache=True)
@@ -90,10 +131,11 @@ def rhs(y, contact, p_set, u_cmd, c, dy):
     p_a = physical_pressure(y[PA], c.P_v)
     p_b = physical_pressure(y[PB], c.P_v)
     spool = y[S]
+    p_s = supply_pressure(y, c)
 
     # Lines A and B through the BDCV, eqs. (1), (4).
     if ports_open(spool, c):
-        up_a, down_b = port_pressures(spool, y[PS], c.P_t)
+        up_a, down_b = port_pressures(spool, p_s, c.P_t)
         dy[QA] = flow_rate_derivative(y[QA], up_a - p_a, throttled_loss(c.lambda_A, spool),
                                       c.A_i, c.l_A, c.rho, c.g)
         dy[QB] = flow_rate_derivative(y[QB], p_b - down_b, throttled_loss(c.lambda_B, spool),
@@ -105,8 +147,8 @@ def rhs(y, contact, p_set, u_cmd, c, dy):
     # Chambers, eqs. (2), (3); dead length alpha keeps the volumes positive.
     vol_a = (c.L - x + c.alpha) * c.B_A
     vol_b = (x + c.alpha) * c.B_B
-    e_a = bulk_modulus(p_a, c.c1, c.c2, c.c3, c.E_max, c.P_max)
-    e_b = bulk_modulus(p_b, c.c1, c.c2, c.c3, c.E_max, c.P_max)
+    e_a = modulus(p_a, c)
+    e_b = modulus(p_b, c)
     dy[PA] = pressure_derivative(e_a, vol_a, y[QA] + c.B_A * v)
     dy[PB] = pressure_derivative(e_b, vol_b, -(y[QB] + c.B_B * v))
 
@@ -118,8 +160,20 @@ def rhs(y, contact, p_set, u_cmd, c, dy):
         dy[X] = 0.0
         dy[V] = 0.0
 
-    # Valves.
-    dy[PS] = lag_derivative(y[PS], p_set, c.tau_prv)
+    # Valves: the PRV as a lag (valves.py) or with its dynamics (prv.py, eqs. P1-P3).
+    if c.prv_model == 0.0:
+        dy[PS] = lag_derivative(y[PS], p_set, c.tau_prv)
+        dy[XV] = 0.0
+        dy[VV] = 0.0
+    else:
+        dy[XV] = y[VV]
+        dy[VV] = spool_acceleration(y[XV], y[VV], p_set, p_s, c.prv_p_in, c.P_t, c.prv_mass,
+                                    c.prv_area, c.prv_spring, c.prv_damping, c.prv_c_q,
+                                    c.prv_width, c.prv_x_max)
+        q_v = metering_flow(y[XV], p_s, c.prv_p_in, c.P_t, c.prv_c_q, c.prv_width,
+                            c.prv_x_max, c.rho, c.prv_dp_laminar)
+        dy[PS] = outlet_pressure_derivative(modulus(p_s, c), c.prv_volume, q_v,
+                                            supply_draw(y, c), c.prv_bleed, p_s, c.P_t)
     dy[S] = lag_derivative(spool, u_cmd, c.tau_spool)
 
 
@@ -133,7 +187,14 @@ def stiff_diagonal(y, contact, c, d):
     if ports_open(spool, c):
         d[QA] = flow_rate_stiffness(y[QA], throttled_loss(c.lambda_A, spool), c.A_i, c.l_A, c.g)
         d[QB] = flow_rate_stiffness(y[QB], throttled_loss(c.lambda_B, spool), c.A_i, c.l_B, c.g)
-    d[PS] = -1.0 / c.tau_prv
+    if c.prv_model == 0.0:
+        d[PS] = -1.0 / c.tau_prv
+    else:
+        p_s = supply_pressure(y, c)
+        d[PS] = -modulus(p_s, c) / c.prv_volume * (c.prv_bleed + metering_conductance(
+            y[XV], p_s, c.prv_p_in, c.P_t, c.prv_c_q, c.prv_width, c.prv_x_max, c.rho,
+            c.prv_dp_laminar))
+        d[VV] = -spool_damping_rate(y[XV], c.prv_mass, c.prv_damping, c.prv_x_max)
     d[S] = -1.0 / c.tau_spool
 
 

@@ -14,7 +14,7 @@ from hydro_rig_sim.model.parameters import RigParameters
 from hydro_rig_sim.model.plant import PA, PB, QA, QB, S, V, X, Coefficients, net_force, rhs_array
 from hydro_rig_sim.model.rig import Impact, RigState
 
-ATOL = np.array([1e-13, 1e-12, 1e-4, 1e-4, 1e-14, 1e-14, 1e-4, 1e-12])
+ATOL = np.array([1e-13, 1e-12, 1e-4, 1e-4, 1e-14, 1e-14, 1e-4, 1e-12, 1e-12, 1e-9])
 
 
 def reference_run(params: RigParameters, initial: RigState, times: np.ndarray,

@@ -23,6 +23,8 @@ class RigState(NamedTuple):
     q_b: float = 0.0      # m^3/s out of chamber B
     p_prv: float = 0.0    # Pa, PRV outlet = supply pressure P_s
     spool: float = 1.0    # -, BDCV spool position
+    x_prv: float = 0.0    # m, PRV spool position (dynamic PRV; > 0 opens inlet -> outlet)
+    v_prv: float = 0.0    # m/s, PRV spool velocity
 
 
 class Impact(NamedTuple):
