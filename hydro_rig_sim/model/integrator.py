@@ -25,7 +25,7 @@ from numba import njit
 
 from hydro_rig_sim.model.piston import rebound_velocity
 from hydro_rig_sim.model.plant import (N_STATES, PA, PB, PS, QA, QB, S, V, X, net_force,
-                                       ports_open, rhs, stiff_diagonal)
+                                       ports_open, rhs, stiff_diagonal, supply_pressure)
 from hydro_rig_sim.model.chamber import physical_pressure
 
 GAMMA = 1.0 + 1.0 / math.sqrt(2.0)
@@ -175,7 +175,7 @@ def write_sample(row, t, y, contact, c):
     row[4] = physical_pressure(y[PB], c.P_v)
     row[5] = y[QA]
     row[6] = y[QB]
-    row[7] = y[PS]
+    row[7] = supply_pressure(y, c)
     row[8] = y[S]
     row[9] = contact
 

@@ -110,22 +110,22 @@ class RigParameters:
         3.0e6, "Pa", "PRV inlet (pump line) pressure, constant, gauge", None,
         source="assumed: 30 bar pump relief setting (the paper: nearly constant)")
     prv_mass: float = _p(
-        0.04, "kg", "moving mass of the PRV spool and solenoid armature", None,
-        source="assumed: NG6 direct-operated proportional PRV (datasheet class)")
+        0.1, "kg", "moving mass of the PRV spool and solenoid armature", None,
+        source="assumed: NG6 direct-operated proportional PRV with its armature")
     prv_area: float = _p(
         2.827e-5, "m^2", "spool end area on which P_PRV acts against the solenoid force "
         "(6 mm spool)", None, source="assumed: NG6 spool diameter 6 mm")
     prv_spring: float = _p(
-        5.0e3, "N/m", "spool spring rate about the null (sets the droop k x / A)", None,
-        source="assumed: Jelali & Kroll (2003) ch. 4 valve model; 0.5 bar droop at 17 l/min",
+        500.0, "N/m", "spool spring rate about the null (with the flow force: the droop)",
+        None, source="assumed: soft centring spring of a proportional-solenoid valve",
         bounds=NON_NEGATIVE)
     prv_damping: float = _p(
-        60.0, "N s/m", "viscous damping of the spool (damping orifice and annulus)", None,
-        source="assumed: well damped (see README 'Dynamic PRV' for the lightly damped set)",
+        1500.0, "N s/m", "viscous damping of the spool (damping orifice and annulus)", None,
+        source="assumed: a well-damped set; 400 or less: lightly damped (README 'Dynamic PRV')",
         bounds=NON_NEGATIVE)
     prv_width: float = _p(
-        3.0e-3, "m", "metering-edge width (area gradient) of both edges, P->A and A->T", None,
-        source="assumed: notched 6 mm spool, a sixth of the circumference")
+        1.88e-2, "m", "metering-edge width (area gradient) of both edges, P->A and A->T", None,
+        source="assumed: full circumference of the 6 mm spool")
     prv_c_q: float = _p(
         0.67, "-", "discharge coefficient C_q of the metering edges", None,
         source="Hopsan valve components' default C_q", bounds=(0.0, 1.0, "(]"))
@@ -142,6 +142,11 @@ class RigParameters:
         1.0e4, "Pa", "pressure drop below which the metering-edge flow turns laminar "
         "(regularises the square root at zero drop)", None,
         source="numerical: 0.1 bar, 1 % of the operating drop")
+    prv_flow_force_factor: float = _p(
+        0.1, "-", "steady flow force on the spool relative to a sharp edge's "
+        "2 C_q w cos(69 deg) dp x (< 1: flow-force compensated spool)", None,
+        source="Merritt (1967) sec. 5.4 (sharp edge = 1); compensation: assumed",
+        bounds=(0.0, 1.0, "[]"))
 
     # ------------------------------------------------------------------------
     @classmethod

@@ -84,6 +84,7 @@ class Coefficients(NamedTuple):
     prv_volume: float
     prv_bleed: float
     prv_dp_laminar: float
+    prv_flow_force_factor: float
 
     @classmethod
     def from_parameters(cls, p) -> "Coefficients":
@@ -169,7 +170,7 @@ def rhs(y, contact, p_set, u_cmd, c, dy):
         dy[XV] = y[VV]
         dy[VV] = spool_acceleration(y[XV], y[VV], p_set, p_s, c.prv_p_in, c.P_t, c.prv_mass,
                                     c.prv_area, c.prv_spring, c.prv_damping, c.prv_c_q,
-                                    c.prv_width, c.prv_x_max)
+                                    c.prv_width, c.prv_x_max, c.prv_flow_force_factor)
         q_v = metering_flow(y[XV], p_s, c.prv_p_in, c.P_t, c.prv_c_q, c.prv_width,
                             c.prv_x_max, c.rho, c.prv_dp_laminar)
         dy[PS] = outlet_pressure_derivative(modulus(p_s, c), c.prv_volume, q_v,

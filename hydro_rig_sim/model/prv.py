@@ -10,7 +10,8 @@ Spool (x > 0 opens the inlet P_in -> outlet, x < 0 the outlet -> tank), eq. (P1)
     m_v dv/dt = A_v (P_set - P_PRV) - k_v x - b_v v - F_flow - F_stop,   dx/dt = v
   the solenoid force A_v P_set is the command's reference (a proportional PRV), the outlet
   pressure acts on the spool area A_v; steady flow force F_flow = 2 C_q w cos(69 deg) dp x
-  (Merritt 1967, jet angle 69 deg of a sharp edge) pulls the open edge shut; beyond the
+  (Merritt 1967, jet angle 69 deg of a sharp edge) pulls the open edge shut, scaled by
+  flow_force_factor (1 = sharp edges, < 1 a flow-force compensated spool); beyond the
   travel +-x_max a stiff, critically damped end stop (STOP_OMEGA).
 Metering edge, eq. (P2): Q_v = C_q w x sqrt(2 dp / rho) with dp = P_in - P_PRV (x > 0) or
   P_PRV - P_t (x < 0, then Q_v < 0), the opening saturating at x_max; the square root is
@@ -66,9 +67,9 @@ def metering_conductance(x, p_out, p_in, p_tank, c_q, width, x_max, rho, dp_lami
 
 @njit(cache=True)
 def spool_acceleration(x, v, p_set, p_out, p_in, p_tank, m_v, area, spring, damping,
-                       c_q, width, x_max):
+                       c_q, width, x_max, flow_force_factor):
     """Eq. (P1): dv/dt of the spool [m/s^2]."""
-    f_flow = JET_FACTOR * c_q * width * abs(edge_drop(x, p_out, p_in, p_tank)) * (
+    f_flow = flow_force_factor * JET_FACTOR * c_q * width * abs(edge_drop(x, p_out, p_in, p_tank)) * (
         min(x, x_max) if x >= 0.0 else max(x, -x_max))
     force = area * (p_set - p_out) - spring * x - damping * v - f_flow
     beyond = abs(x) - x_max

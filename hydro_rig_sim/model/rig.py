@@ -8,7 +8,8 @@ import numpy as np
 from hydro_rig_sim.errors import ModelDivergedError, ParameterError
 from hydro_rig_sim.model.integrator import EVENT_COLUMNS, OK, advance, initial_contact
 from hydro_rig_sim.model.parameters import GEOMETRY_FIELDS, RigParameters
-from hydro_rig_sim.model.plant import PA, PB, Coefficients, Contact, net_force
+from hydro_rig_sim.model.plant import (PA, PB, PS, Coefficients, Contact, net_force,
+                                       supply_pressure)
 
 EVENT_BUFFER = 256
 
@@ -109,6 +110,7 @@ class Rig:
         y = self._y.copy()
         y[PA] = max(y[PA], self._params.P_v)
         y[PB] = max(y[PB], self._params.P_v)
+        y[PS] = supply_pressure(self._y, self._coeffs)
         return RigState(*map(float, y))
 
     @property

@@ -19,7 +19,7 @@ from hydro_rig_sim.errors import ScenarioError
 from hydro_rig_sim.model.rig import RigState
 from hydro_rig_sim.yaml_files import parse_yaml, read_yaml
 
-BUILT_IN = ("paper", "reversal")
+BUILT_IN = ("paper", "reversal", "lab")
 
 
 @dataclass(frozen=True)

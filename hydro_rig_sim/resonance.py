@@ -1,0 +1,84 @@
+"""Line-A/chamber-A resonance against entrained air and the PRV model.
+
+``python -m hydro_rig_sim.resonance`` prints the table of README "Entrained air": the
+linearised frequency of the oil column of line A against the compliance of chamber A
+(piston on the cap x = 0, ideal supply), and the P_A frequency measured after the
+impact in simulations of a scenario with the lag and the dynamic PRV.
+"""
+from __future__ import annotations
+
+import argparse
+import datetime
+import math
+
+from hydro_rig_sim.analysis import FREQUENCY_WINDOW, dominant_frequency
+from hydro_rig_sim.model import RigParameters
+from hydro_rig_sim.model.parameters import PRV_DYNAMIC, PRV_LAG
+from hydro_rig_sim.scenarios import load_scenario
+from hydro_rig_sim.simulation import simulate
+
+AIR_FRACTIONS = (0.0, 0.001, 0.002, 0.005, 0.01, 0.02, 0.05)
+
+
+def line_chamber_frequency(params: RigParameters, pressure: float) -> float:
+    """Linearised resonance [Hz]: sqrt(E A_i / (rho l_A V_A)) / 2 pi at gauge pressure [Pa].
+
+    V_A = (L + alpha) B_A (piston on the cap x = 0), E = eq. (3) with the entrained air;
+    the supply is taken as a stiff pressure source (the lag PRV).
+    """
+    e = params.effective_bulk_modulus(pressure)
+    volume = (params.L + params.alpha) * params.B_A
+    return math.sqrt(e * params.A_i / (params.rho * params.l_A * volume)) / (2.0 * math.pi)
+
+
+def simulated_frequency(params: RigParameters, scenario: str = 'paper',
+                        duration: float = 2.5) -> float:
+    """P_A's dominant frequency [Hz] after the first impact (analysis.FREQUENCY_WINDOW).
+
+    NaN if the piston does not reach the cap early enough.
+    """
+    result = simulate(load_scenario(scenario), params, duration)
+    if not result.impacts:
+        return math.nan
+    t_i = result.impacts[0].t
+    if result.t[-1] < t_i + FREQUENCY_WINDOW[1]:
+        return math.nan
+    return dominant_frequency(result.t, result.columns['p_a'], t_i + FREQUENCY_WINDOW[0],
+                              t_i + FREQUENCY_WINDOW[1])
+
+
+def frequency_table(base: RigParameters, fractions=AIR_FRACTIONS, pressure: float = 1.1e6,
+                    scenario: str = 'paper') -> list:
+    """Rows (air fraction, E_eff [Pa], linearised [Hz], simulated lag [Hz], dynamic [Hz])."""
+    rows = []
+    for fraction in fractions:
+        lag = base.replace(air_fraction=fraction, prv_model=PRV_LAG)
+        dynamic = lag.replace(prv_model=PRV_DYNAMIC)
+        rows.append((fraction, lag.effective_bulk_modulus(pressure),
+                     line_chamber_frequency(lag, pressure), simulated_frequency(lag, scenario),
+                     simulated_frequency(dynamic, scenario)))
+    return rows
+
+
+def main(argv=None) -> int:
+    """Print the frequency table as Markdown."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--scenario', default='paper', help='scenario of the simulated columns')
+    parser.add_argument('--pressure', type=float, default=1.1e6,
+                        help='gauge pressure of the linearisation [Pa] (default 11 bar)')
+    args = parser.parse_args(argv)
+    base = RigParameters.defaults()
+    print(f'# {datetime.date.today()}  scenario {args.scenario}, linearised at '
+          f'{args.pressure / 1e5:g} bar, n = {base.air_polytropic_index:g}')
+    print('| air fraction at 1 atm | E_eff | linearised f | simulated f, lag PRV '
+          '| simulated f, dynamic PRV |')
+    print('|---|---|---|---|---|')
+    for fraction, e, f_lin, f_lag, f_dyn in frequency_table(base, pressure=args.pressure,
+                                                            scenario=args.scenario):
+        print(f'| {fraction:g} | {e / 1e9:.3f} GPa | {f_lin:.1f} Hz | {f_lag:.1f} Hz '
+              f'| {f_dyn:.1f} Hz |')
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,174 @@
+"""Issue 10 parts 1-3: entrained air, the dynamic PRV and the lab preset.
+
+Expected values come from the equations (mixture compliance, steady force balance of the
+spool, mass balance of the outlet volume) and from the paper's figures, not from stored
+runs of this code; the paper figures are those README "Measured figures" prints.
+"""
+import math
+
+from hypothesis import given, settings
+from hypothesis import strategies as st
+import numpy as np
+import pytest
+
+from hydro_rig_sim.analysis import dominant_frequency, peak_to_peak, summary
+from hydro_rig_sim.cli import load_parameters
+from hydro_rig_sim.constants import ATMOSPHERIC_PRESSURE
+from hydro_rig_sim.errors import ParameterError
+from hydro_rig_sim.model import Rig, RigParameters, RigState
+from hydro_rig_sim.model.entrained_air import mixture_bulk_modulus
+from hydro_rig_sim.model.prv import metering_flow
+from hydro_rig_sim.resonance import line_chamber_frequency
+from hydro_rig_sim.scenarios import load_scenario, scenario_from_mapping
+from hydro_rig_sim.simulation import simulate
+
+P = RigParameters.defaults()
+DYNAMIC = P.replace(prv_model=1)
+LIGHTLY_DAMPED = DYNAMIC.replace(prv_damping=400.0)    # README 'Dynamic PRV'
+BAR = 1e5
+
+
+def stroke(params, supply, duration):
+    """Run the stroke-to-the-cap experiment at one PRV setpoint."""
+    sc = scenario_from_mapping({'name': 'stroke', 'duration': duration,
+                                'prv_setpoint': {'points': [[0.0, supply]]},
+                                'bdcv_command': {'points': [[0.0, 1.0]]}})
+    return simulate(sc, params)
+
+
+def window_ptp(result, name, start, length=0.1):
+    """Peak-to-peak of a signal over [t_i + start, t_i + start + length]."""
+    t_i = result.impacts[0].t
+    return peak_to_peak(result.t, result.columns[name], t_i + start, t_i + start + length)
+
+
+@pytest.fixture(scope='module')
+def well_damped():
+    return stroke(DYNAMIC, 1.1e6, 4.5)
+
+
+@pytest.fixture(scope='module')
+def lab():
+    return simulate(load_scenario('lab'), load_parameters('config/lab.yaml'))
+
+
+# --- defaults: the paper's model unchanged --------------------------------------------
+def test_paper_figures_unchanged_with_the_defaults():
+    r = simulate(load_scenario('paper'), P, duration=2.2)
+    s = summary(r.t, r.columns, r.impacts)
+    # README "Measured figures" (printed rounded) ...
+    assert s['impact_time'] == pytest.approx(0.9209, abs=5e-5)
+    assert s['steady']['p_a'] / BAR == pytest.approx(10.41, abs=0.005)
+    assert s['steady']['p_b'] / BAR == pytest.approx(4.51, abs=0.005)
+    assert s['steady']['q_a'] * 6e4 == pytest.approx(17.50, abs=0.005)
+    assert s['steady']['q_b'] * 6e4 == pytest.approx(10.66, abs=0.005)
+    assert s['frequency_p_a'] == pytest.approx(52.6, abs=0.05)
+    assert s['p2p_p_a_1s'] / BAR == pytest.approx(9.03, abs=0.01)
+    # ... and a run of the code before issue 10 (commit 5ccdc89), to rounding.
+    assert s['impact_time'] == pytest.approx(0.9209416281741358, rel=1e-9)
+    assert s['frequency_p_a'] == pytest.approx(52.61610891669361, rel=1e-9)
+    assert s['p2p_p_a_1s'] == pytest.approx(902479.2653585451, rel=1e-9)
+    assert s['steady']['p_a'] == pytest.approx(1040959.3654526311, rel=1e-9)
+    assert np.all(r.columns['p_prv'][1:] < 1.1e6)     # the lag: no overshoot, no oscillation
+
+
+# --- part 1: entrained air --------------------------------------------------------------
+@settings(max_examples=200, deadline=None)
+@given(p=st.floats(-0.9e5, 2.8e7), x0=st.floats(1e-6, 0.5), n=st.floats(1.0, 1.4))
+def test_air_mixture_is_the_series_compliance_of_the_phases(p, x0, n):
+    e_l = P.bulk_modulus(p)
+    p_abs = p + ATMOSPHERIC_PRESSURE
+    v_gas = x0 * (ATMOSPHERIC_PRESSURE / p_abs) ** (1.0 / n)     # per unit volume at 1 atm
+    x_g = v_gas / (v_gas + (1.0 - x0))                            # gas fraction at p
+    expected = 1.0 / ((1.0 - x_g) / e_l + x_g / (n * p_abs))
+    e = mixture_bulk_modulus(e_l, p, x0, n)
+    assert e == pytest.approx(expected, rel=1e-9)
+    assert 0.0 < e < e_l
+    assert mixture_bulk_modulus(e_l, p, 0.0, n) == e_l          # no air: eq. (3) to the bit
+
+
+def test_air_lowers_the_simulated_frequency_like_the_linearised_resonance():
+    f = {}
+    for x0 in (0.0, 0.01):
+        r = stroke(P.replace(air_fraction=x0), 1.1e6, 2.2)
+        t_i = r.impacts[0].t
+        f[x0] = dominant_frequency(r.t, r.columns['p_a'], t_i + 0.02, t_i + 1.0)
+    ratio = math.sqrt(P.replace(air_fraction=0.01).effective_bulk_modulus(1.1e6)
+                      / P.bulk_modulus(1.1e6))                   # f ~ sqrt(E)
+    assert f[0.01] / f[0.0] == pytest.approx(ratio, rel=0.05)
+    assert f[0.0] == pytest.approx(line_chamber_frequency(P, 1.1e6), rel=0.1)
+
+
+def test_parameter_checks_of_the_new_fields():
+    for bad in ({'prv_model': 0.5}, {'prv_model': 2}, {'air_fraction': -0.1},
+                {'air_polytropic_index': 2.0}, {'prv_mass': 0.0},
+                {'air_fraction': 0.01, 'P_v': -ATMOSPHERIC_PRESSURE}):
+        with pytest.raises(ParameterError):
+            P.replace(**bad)
+
+
+# --- part 2: the dynamic PRV ------------------------------------------------------------
+def test_shut_bdcv_at_rest_prv_settles_at_setpoint_and_creates_no_flow():
+    supply = 1.1e6
+    rig = Rig(DYNAMIC, RigState(x=0.1, spool=0.0))
+    for _ in range(2000):
+        rig.advance(1e-3, supply, 0.0)
+    s = rig.state
+    assert s.q_a == 0.0 and s.q_b == 0.0 and abs(s.v) < 1e-6
+    # Steady spool: A (P_set - P) = k x + flow force; the opening only passes the bleed.
+    assert s.p_prv == pytest.approx(supply, abs=0.01 * BAR)
+    q_v = metering_flow(s.x_prv, s.p_prv, DYNAMIC.prv_p_in, DYNAMIC.P_t, DYNAMIC.prv_c_q,
+                        DYNAMIC.prv_width, DYNAMIC.prv_x_max, DYNAMIC.rho,
+                        DYNAMIC.prv_dp_laminar)
+    assert q_v == pytest.approx(DYNAMIC.prv_bleed * (s.p_prv - DYNAMIC.P_t), rel=0.02)
+    assert abs(s.v_prv) < 1e-6
+
+
+def test_prv_dips_when_the_stroke_draws_flow_and_recovers(well_damped):
+    r = well_damped
+    t, p, t_i = r.t, r.columns['p_prv'], r.impacts[0].t
+    start = np.flatnonzero(p > 0.9 * 1.1e6)[0]                   # the PRV has pressurised
+    after = p[start:int(0.9 * t_i * 1000)]
+    dip = after.min()
+    steady = np.mean(p[(t > 0.7 * t_i) & (t < 0.95 * t_i)])
+    assert dip < steady - 0.05 * BAR                             # it dips ...
+    assert abs(steady - 1.1e6) < 0.5 * BAR                       # ... and recovers to the droop
+    # Drawn flow in steady stroke = the metering flow minus the bleed (mass balance of V_o).
+    assert np.mean(r.columns['q_a'][(t > 0.7 * t_i) & (t < 0.95 * t_i)]) > 2.5e-4
+
+
+def test_prv_smooth_before_the_impact_and_oscillating_at_the_p_a_frequency_after(well_damped):
+    r = well_damped
+    t, t_i = r.t, r.impacts[0].t
+    assert peak_to_peak(t, r.columns['p_prv'], 0.5 * t_i, 0.95 * t_i) < 0.5 * BAR
+    assert window_ptp(r, 'p_prv', 0.02) > 3 * BAR
+    f_prv = dominant_frequency(t, r.columns['p_prv'], t_i + 0.02, t_i + 1.0)
+    f_pa = dominant_frequency(t, r.columns['p_a'], t_i + 0.02, t_i + 1.0)
+    assert f_prv == pytest.approx(f_pa, rel=0.02)
+
+
+def test_well_damped_prv_oscillation_decays(well_damped):
+    for name in ('p_a', 'p_prv'):
+        assert window_ptp(well_damped, name, 3.0) < 0.5 * window_ptp(well_damped, name, 1.0)
+
+
+def test_lightly_damped_prv_sustains_the_oscillation():
+    r = stroke(LIGHTLY_DAMPED, 1.0e6, 7.0)
+    one, five = window_ptp(r, 'p_a', 1.0), window_ptp(r, 'p_a', 5.0)
+    assert one > 1 * BAR and five >= 0.5 * one                   # the semi-stable limit cycle
+    assert np.all(np.isfinite(r.columns['p_prv']))
+
+
+# --- part 3: the lab preset -------------------------------------------------------------
+def test_lab_preset_reproduces_the_experiment(lab):
+    r = lab
+    t, c, t_i = r.t, r.columns, r.impacts[0].t
+    assert 1.0 < t_i < 1.2                                       # Section V: t ~ 1.1 s
+    f_lab = dominant_frequency(t, c['p_a'], t_i + 0.02, t_i + 1.0)
+    assert 0.4 < f_lab / 52.6 < 0.65                             # about half the paper's
+    assert peak_to_peak(t, c['p_prv'], 0.5 * t_i, 0.95 * t_i) < 0.5 * BAR   # smooth before
+    assert window_ptp(r, 'p_prv', 0.02) > 3 * BAR                # Fig. 6: oscillating after
+    assert dominant_frequency(t, c['p_prv'], t_i + 0.02, t_i + 1.0) == pytest.approx(
+        f_lab, rel=0.02)
+    for start in (1.0, 2.0, 4.0):                                # Fig. 7: for seconds
+        assert window_ptp(r, 'p_a', start) > 2 * BAR
