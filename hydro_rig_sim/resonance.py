@@ -11,7 +11,8 @@ import argparse
 import datetime
 import math
 
-from hydro_rig_sim.analysis import FREQUENCY_WINDOW, dominant_frequency
+from hydro_rig_sim.analysis import FREQUENCY_WINDOW, dominant_frequency, peak_to_peak
+from hydro_rig_sim.cli import load_parameters
 from hydro_rig_sim.model import RigParameters
 from hydro_rig_sim.model.parameters import PRV_DYNAMIC, PRV_LAG
 from hydro_rig_sim.scenarios import load_scenario
@@ -60,12 +61,34 @@ def frequency_table(base: RigParameters, fractions=AIR_FRACTIONS, pressure: floa
     return rows
 
 
+def lab_mechanisms(lab: RigParameters, scenario: str = 'lab', duration: float = 6.0) -> list:
+    """Rows (label, P_A frequency [Hz], P_A p-p 1 s and 4 s after the impact [Pa]).
+
+    The lab preset with each mechanism switched off in turn: which one lowers the frequency.
+    """
+    cases = (('paper model (lag PRV, no air)', lab.replace(prv_model=PRV_LAG, air_fraction=0.0)),
+             ('entrained air only (lag PRV)', lab.replace(prv_model=PRV_LAG)),
+             ('dynamic PRV only (no air)', lab.replace(air_fraction=0.0)),
+             ('both (the lab preset)', lab))
+    rows = []
+    for label, params in cases:
+        result = simulate(load_scenario(scenario), params, duration)
+        t, p_a, t_i = result.t, result.columns['p_a'], result.impacts[0].t
+        rows.append((label, dominant_frequency(t, p_a, t_i + FREQUENCY_WINDOW[0],
+                                               t_i + FREQUENCY_WINDOW[1]),
+                     peak_to_peak(t, p_a, t_i + 1.0, t_i + 1.1),
+                     peak_to_peak(t, p_a, t_i + 4.0, t_i + 4.1)))
+    return rows
+
+
 def main(argv=None) -> int:
     """Print the frequency table as Markdown."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--scenario', default='paper', help='scenario of the simulated columns')
     parser.add_argument('--pressure', type=float, default=1.1e6,
                         help='gauge pressure of the linearisation [Pa] (default 11 bar)')
+    parser.add_argument('--lab', default='config/lab.yaml', metavar='FILE',
+                        help='lab parameter file for the mechanism table (default config/lab.yaml)')
     args = parser.parse_args(argv)
     base = RigParameters.defaults()
     print(f'# {datetime.date.today()}  scenario {args.scenario}, linearised at '
@@ -77,6 +100,12 @@ def main(argv=None) -> int:
                                                             scenario=args.scenario):
         print(f'| {fraction:g} | {e / 1e9:.3f} GPa | {f_lin:.1f} Hz | {f_lag:.1f} Hz '
               f'| {f_dyn:.1f} Hz |')
+    print()
+    print(f'# lab scenario, {args.lab} with each mechanism switched off')
+    print('| model | P_A frequency | P_A p-p 1 s after the impact | 4 s after |')
+    print('|---|---|---|---|')
+    for label, f, one, four in lab_mechanisms(load_parameters(args.lab)):
+        print(f'| {label} | {f:.1f} Hz | {one / 1e5:.2f} bar | {four / 1e5:.2f} bar |')
     return 0
 
 

@@ -24,7 +24,7 @@ from hydro_rig_sim.simulation import simulate
 
 P = RigParameters.defaults()
 DYNAMIC = P.replace(prv_model=1)
-LIGHTLY_DAMPED = DYNAMIC.replace(prv_damping=400.0)    # README 'Dynamic PRV'
+LIGHTLY_DAMPED = DYNAMIC.replace(prv_damping=400.0, prv_mass=0.3)    # README 'Dynamic PRV'
 BAR = 1e5
 
 
@@ -154,9 +154,13 @@ def test_well_damped_prv_oscillation_decays(well_damped):
 
 def test_lightly_damped_prv_sustains_the_oscillation():
     r = stroke(LIGHTLY_DAMPED, 1.0e6, 7.0)
-    one, five = window_ptp(r, 'p_a', 1.0), window_ptp(r, 'p_a', 5.0)
-    assert one > 1 * BAR and five >= 0.5 * one                   # the semi-stable limit cycle
-    assert np.all(np.isfinite(r.columns['p_prv']))
+    for name in ('p_a', 'p_prv'):
+        one, five = window_ptp(r, name, 1.0), window_ptp(r, name, 5.0)
+        assert one > 1 * BAR and five >= 0.5 * one               # the semi-stable limit cycle
+    t_i = r.impacts[0].t
+    f_pa = dominant_frequency(r.t, r.columns['p_a'], t_i + 4.0, t_i + 5.0)
+    assert dominant_frequency(r.t, r.columns['p_prv'], t_i + 4.0, t_i + 5.0) == pytest.approx(
+        f_pa, rel=0.02)
 
 
 # --- part 3: the lab preset -------------------------------------------------------------
@@ -172,3 +176,4 @@ def test_lab_preset_reproduces_the_experiment(lab):
         f_lab, rel=0.02)
     for start in (1.0, 2.0, 4.0):                                # Fig. 7: for seconds
         assert window_ptp(r, 'p_a', start) > 2 * BAR
+    assert window_ptp(r, 'p_a', 4.0) >= 0.5 * window_ptp(r, 'p_a', 1.0)

@@ -121,7 +121,7 @@ class RigParameters:
         bounds=NON_NEGATIVE)
     prv_damping: float = _p(
         1500.0, "N s/m", "viscous damping of the spool (damping orifice and annulus)", None,
-        source="assumed: a well-damped set; 400 or less: lightly damped (README 'Dynamic PRV')",
+        source="assumed: a well-damped set (400 with prv_mass 0.3: the lightly damped set)",
         bounds=NON_NEGATIVE)
     prv_width: float = _p(
         1.88e-2, "m", "metering-edge width (area gradient) of both edges, P->A and A->T", None,

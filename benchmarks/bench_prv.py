@@ -1,0 +1,56 @@
+"""Offline real-time factor with the dynamic PRV against the lag (prints, asserts nothing).
+
+Issue 10: the real-time factor with ``prv_model = 1`` (dynamic) must be at least half of
+that with the lag. Runs the paper scenario and the lab preset, JIT excluded, median of
+repeated runs, single thread. Figures measured on a shared machine are indicative only.
+"""
+from __future__ import annotations
+
+import argparse
+import datetime
+import os
+import platform
+import statistics
+import time
+
+from hydro_rig_sim.cli import load_parameters
+from hydro_rig_sim.model import RigParameters
+from hydro_rig_sim.scenarios import load_scenario
+from hydro_rig_sim.simulation import simulate
+
+
+def real_time_factor(scenario, params, duration: float, repeats: int) -> list:
+    """Simulated seconds per wall second of each of ``repeats`` runs."""
+    simulate(scenario, params, 0.01)                      # compile / load the cache
+    factors = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        simulate(scenario, params, duration)
+        factors.append(duration / (time.perf_counter() - start))
+    return factors
+
+
+def main() -> None:
+    """Print the real-time factors of the lag and dynamic PRV."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--duration', type=float, default=3.0, help='simulated seconds [s]')
+    parser.add_argument('--repeats', type=int, default=5)
+    args = parser.parse_args()
+    print(f'# bench_prv  {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC  '
+          f'{platform.machine()}  {os.cpu_count()} cores  load {os.getloadavg()[0]:.1f}')
+    base = RigParameters.defaults()
+    cases = [
+        ('paper', 'lag (default)', base),
+        ('paper', 'dynamic, well damped', base.replace(prv_model=1)),
+        ('paper', 'dynamic, lightly damped', base.replace(prv_model=1, prv_damping=400.0)),
+        ('lab', 'lab preset (config/lab.yaml)', load_parameters('config/lab.yaml')),
+        ('lab', 'lab scenario, lag', base),
+    ]
+    print(f"{'scenario':8} {'PRV':30} {'RTF median':>10} {'RTF min':>8}")
+    for name, label, params in cases:
+        rtf = real_time_factor(load_scenario(name), params, args.duration, args.repeats)
+        print(f'{name:8} {label:30} {statistics.median(rtf):10.1f} {min(rtf):8.1f}')
+
+
+if __name__ == '__main__':
+    main()
