@@ -32,6 +32,26 @@ def line_chamber_frequency(params: RigParameters, pressure: float) -> float:
     return math.sqrt(e * params.A_i / (params.rho * params.l_A * volume)) / (2.0 * math.pi)
 
 
+def prv_inertance(params: RigParameters, pressure: float) -> float:
+    """Inertance [Pa s^2/m^3] the heavily damped dynamic PRV adds in series with line A.
+
+    Linearised at the outlet pressure [Pa] with the inlet edge metering: the valve's
+    impedance is (m_v s^2 + b_v s + k_v) / (K_q A_v), K_q = C_q w sqrt(2 dp / rho) the
+    edge's flow gain; its b_v term is an inertance b_v / (K_q A_v) (m_v: a negative
+    resistance above sqrt(k_v / m_v), which can feed the oscillation).
+    """
+    k_q = params.prv_c_q * params.prv_width * math.sqrt(
+        2.0 * (params.prv_p_in - pressure) / params.rho)
+    return params.prv_damping / (k_q * params.prv_area)
+
+
+def coupled_frequency(params: RigParameters, pressure: float) -> float:
+    """line_chamber_frequency with the dynamic PRV's inertance added to line A's [Hz]."""
+    line = params.rho * params.l_A / params.A_i
+    return line_chamber_frequency(params, pressure) * math.sqrt(
+        line / (line + prv_inertance(params, pressure)))
+
+
 def simulated_frequency(params: RigParameters, scenario: str = 'paper',
                         duration: float = 2.5) -> float:
     """P_A's dominant frequency [Hz] after the first impact (analysis.FREQUENCY_WINDOW).
@@ -50,13 +70,15 @@ def simulated_frequency(params: RigParameters, scenario: str = 'paper',
 
 def frequency_table(base: RigParameters, fractions=AIR_FRACTIONS, pressure: float = 1.1e6,
                     scenario: str = 'paper') -> list:
-    """Rows (air fraction, E_eff [Pa], linearised [Hz], simulated lag [Hz], dynamic [Hz])."""
+    """Rows (air fraction, E_eff [Pa], linearised [Hz], simulated lag [Hz], linearised
+    with the dynamic PRV [Hz], simulated dynamic [Hz])."""
     rows = []
     for fraction in fractions:
         lag = base.replace(air_fraction=fraction, prv_model=PRV_LAG)
         dynamic = lag.replace(prv_model=PRV_DYNAMIC)
         rows.append((fraction, lag.effective_bulk_modulus(pressure),
                      line_chamber_frequency(lag, pressure), simulated_frequency(lag, scenario),
+                     coupled_frequency(dynamic, pressure),
                      simulated_frequency(dynamic, scenario)))
     return rows
 
@@ -93,13 +115,13 @@ def main(argv=None) -> int:
     base = RigParameters.defaults()
     print(f'# {datetime.date.today()}  scenario {args.scenario}, linearised at '
           f'{args.pressure / 1e5:g} bar, n = {base.air_polytropic_index:g}')
-    print('| air fraction at 1 atm | E_eff | linearised f | simulated f, lag PRV '
-          '| simulated f, dynamic PRV |')
-    print('|---|---|---|---|---|')
-    for fraction, e, f_lin, f_lag, f_dyn in frequency_table(base, pressure=args.pressure,
-                                                            scenario=args.scenario):
+    print('| air fraction at 1 atm | E_eff | lag PRV: linearised | simulated '
+          '| dynamic PRV: linearised | simulated |')
+    print('|---|---|---|---|---|---|')
+    for fraction, e, f_lin, f_lag, f_dlin, f_dyn in frequency_table(
+            base, pressure=args.pressure, scenario=args.scenario):
         print(f'| {fraction:g} | {e / 1e9:.3f} GPa | {f_lin:.1f} Hz | {f_lag:.1f} Hz '
-              f'| {f_dyn:.1f} Hz |')
+              f'| {f_dlin:.1f} Hz | {f_dyn:.1f} Hz |')
     print()
     print(f'# lab scenario, {args.lab} with each mechanism switched off')
     print('| model | P_A frequency | P_A p-p 1 s after the impact | 4 s after |')

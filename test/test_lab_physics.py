@@ -18,7 +18,7 @@ from hydro_rig_sim.errors import ParameterError
 from hydro_rig_sim.model import Rig, RigParameters, RigState
 from hydro_rig_sim.model.entrained_air import mixture_bulk_modulus
 from hydro_rig_sim.model.prv import metering_flow
-from hydro_rig_sim.resonance import line_chamber_frequency
+from hydro_rig_sim.resonance import coupled_frequency, line_chamber_frequency
 from hydro_rig_sim.scenarios import load_scenario, scenario_from_mapping
 from hydro_rig_sim.simulation import simulate
 
@@ -145,6 +145,14 @@ def test_prv_smooth_before_the_impact_and_oscillating_at_the_p_a_frequency_after
     f_prv = dominant_frequency(t, r.columns['p_prv'], t_i + 0.02, t_i + 1.0)
     f_pa = dominant_frequency(t, r.columns['p_a'], t_i + 0.02, t_i + 1.0)
     assert f_prv == pytest.approx(f_pa, rel=0.02)
+
+
+def test_damped_prv_lowers_the_frequency_by_its_inertance(well_damped):
+    """The heavily damped spool adds b / (K_q A_v) to line A's inertance (resonance.py)."""
+    t_i = well_damped.impacts[0].t
+    f = dominant_frequency(well_damped.t, well_damped.columns['p_a'], t_i + 0.02, t_i + 1.0)
+    assert f == pytest.approx(coupled_frequency(DYNAMIC, 1.1e6), rel=0.1)
+    assert f < 0.6 * line_chamber_frequency(P, 1.1e6)
 
 
 def test_well_damped_prv_oscillation_decays(well_damped):
