@@ -104,7 +104,7 @@ class RigParameters:
         bounds=(1.0, 1.4, "[]"))
     prv_model: float = _p(
         0.0, "-", "PRV model: 0 = lag (first-order lag of the setpoint, tau_prv), 1 = dynamic "
-        "(spool mass-spring-damper, metering flow, outlet volume; ROS prv.model: lag|dynamic)",
+        "(spool mass-spring-damper, metering flow, outlet volume; ROS prv.model: lag or dynamic)",
         None, source="own", bounds=(0.0, 1.0, "[]"))
     prv_p_in: float = _p(
         3.0e6, "Pa", "PRV inlet (pump line) pressure, constant, gauge", None,
