@@ -1,4 +1,5 @@
-"""Offline real-time factor with the dynamic PRV against the lag (prints, asserts nothing).
+"""
+Offline real-time factor with the dynamic PRV against the lag (prints, asserts nothing).
 
 Issue 10: the real-time factor with ``prv_model = 1`` (dynamic) must be at least half of
 that with the lag. Runs the paper scenario and the lab preset, JIT excluded, median of
@@ -20,7 +21,7 @@ from hydro_rig_sim.simulation import simulate
 
 
 def real_time_factor(scenario, params, duration: float, repeats: int) -> list:
-    """Simulated seconds per wall second of each of ``repeats`` runs."""
+    """Return simulated seconds per wall second of each of ``repeats`` runs."""
     simulate(scenario, params, 0.01)                      # compile / load the cache
     factors = []
     for _ in range(repeats):

@@ -42,11 +42,11 @@
       rho: 880.0  # oil density [kg/m^3]; paper symbol rho; source: Table I; read-only at run time
       P_t: 0.0  # tank pressure (gauge), within [P_v, p_prv_max) [Pa]; paper symbol P_t; source: Table I; read-only at run time
       beta: 0.5  # restitution coefficient at the caps, eq. (7) [-]; paper symbol beta; source: Section III-D; read-only at run time
-      E_max: 1800000000.0  # upper bound of the bulk modulus, eq. (3) [Pa]; paper symbol E_max; source: assumed: mineral oil, form of Jelali & Kroll (2003); read-only at run time
-      P_max: 28000000.0  # reference (maximum) pressure of eq. (3) [Pa]; paper symbol P_max; source: assumed: 280 bar rating, form of Jelali & Kroll (2003); read-only at run time
-      c1: 0.5  # bulk modulus scale, eq. (3) [-]; paper symbol c1; source: assumed, see P_max; read-only at run time
-      c2: 90.0  # bulk modulus pressure gain, eq. (3) [-]; paper symbol c2; source: assumed, see P_max; read-only at run time
-      c3: 3.0  # bulk modulus offset, eq. (3); log is log10 [-]; paper symbol c3; source: assumed, see P_max; read-only at run time
+      E_max: 1800000000.0  # upper bound of the bulk modulus, eq. (3) [Pa]; paper symbol E_max; source: empirical formula of Lee (1977) as given in Jelali & Kroll, Hydraulic Servo-systems (2003), eq. 3.21; read-only at run time
+      P_max: 28000000.0  # reference (maximum) pressure of eq. (3) [Pa]; paper symbol P_max; source: empirical formula of Lee (1977) as given in Jelali & Kroll, Hydraulic Servo-systems (2003), eq. 3.21; read-only at run time
+      c1: 0.5  # bulk modulus scale, eq. (3) [-]; paper symbol c1; source: empirical formula of Lee (1977) as given in Jelali & Kroll, Hydraulic Servo-systems (2003), eq. 3.21; read-only at run time
+      c2: 90.0  # bulk modulus pressure gain, eq. (3) [-]; paper symbol c2; source: empirical formula of Lee (1977) as given in Jelali & Kroll, Hydraulic Servo-systems (2003), eq. 3.21; read-only at run time
+      c3: 3.0  # bulk modulus offset, eq. (3); log is log10 (E(P_max) = 0.98 E_max; with ln it would be 2.27 E_max) [-]; paper symbol c3; source: empirical formula of Lee (1977) as given in Jelali & Kroll, Hydraulic Servo-systems (2003), eq. 3.21; read-only at run time
       alpha: 0.03  # dead length added to both chambers (line volume A_i*l_A/B_A) [m]; paper symbol alpha; source: assumed: port-A line volume expressed as chamber-A length; read-only at run time
       P_v: -100000.0  # cavitation floor (vapour pressure, gauge) [Pa]; source: assumed: about vapour pressure, 1.3 kPa absolute; read-only at run time
       v_rest: 0.001  # rebound speed below which the piston is held at the cap [m/s]; source: numerical: bounce height v^2/2a is then below 1 nm; read-only at run time
@@ -55,6 +55,21 @@
       tau_spool: 0.005  # BDCV spool time constant (first-order lag) [s]; source: assumed: servo-proportional valve class; live-changeable
       spool_closed: 0.001  # spool opening abs(s) below which both BDCV ports are shut [-]; source: assumed: spool overlap, 0.1 % of stroke; live-changeable
       dt: 2.0e-05  # integration step (W-method, fixed) [s]; source: numerical: see benchmarks/bench_model.py; read-only at run time
+      air_fraction: 0.0  # entrained free-air volume fraction V_g/(V_g+V_l) at atmospheric pressure, mixed into eq. (3)'s E(P) in every volume; 0 = the paper's model [-]; source: assumed; liquid-gas mixture of Simscape's Hydraulic Fluid block / Jelali & Kroll (2003) sec. 3.1; read-only at run time
+      air_polytropic_index: 1.4  # polytropic index n of the entrained air (1 isothermal, 1.4 adiabatic) [-]; source: assumed: adiabatic, the oscillations are fast (tens of Hz); read-only at run time
+      prv_model: 0.0  # PRV model: 0 = lag (first-order lag of the setpoint, tau_prv), 1 = dynamic (spool mass-spring-damper, metering flow, outlet volume; ROS prv.model: lag or dynamic) [-]; source: own; read-only at run time
+      prv_p_in: 3000000.0  # PRV inlet (pump line) pressure, constant, gauge [Pa]; source: assumed: 30 bar pump relief setting (the paper: nearly constant); read-only at run time
+      prv_mass: 0.1  # moving mass of the PRV spool and solenoid armature [kg]; source: assumed: NG6 direct-operated proportional PRV with its armature; read-only at run time
+      prv_area: 2.827e-05  # spool end area on which P_PRV acts against the solenoid force (6 mm spool) [m^2]; source: assumed: NG6 spool diameter 6 mm; read-only at run time
+      prv_spring: 500.0  # spool spring rate about the null (with the flow force: the droop) [N/m]; source: assumed: soft centring spring of a proportional-solenoid valve; read-only at run time
+      prv_damping: 1500.0  # viscous damping of the spool (damping orifice and annulus) [N s/m]; source: assumed: a well-damped set (400 with prv_mass 0.3: the lightly damped set); read-only at run time
+      prv_width: 0.0188  # metering-edge width (area gradient) of both edges, P->A and A->T [m]; source: assumed: full circumference of the 6 mm spool; read-only at run time
+      prv_c_q: 0.67  # discharge coefficient C_q of the metering edges [-]; source: Hopsan valve components' default C_q; read-only at run time
+      prv_x_max: 0.001  # spool travel to the end stops; the edges are fully open there [m]; source: assumed: NG6 valve class, +-1 mm; read-only at run time
+      prv_volume: 2.0e-05  # oil volume between PRV outlet and BDCV (V_o) [m^3]; source: assumed: 0.3 m of the 7 mm line + valve bodies; read-only at run time
+      prv_bleed: 1.0e-12  # laminar bleed (pilot drain, leakage) of the outlet to the tank [m^3/(s Pa)]; source: assumed: 0.07 l/min at 11 bar; read-only at run time
+      prv_dp_laminar: 10000.0  # pressure drop below which the metering-edge flow turns laminar (regularises the square root at zero drop) [Pa]; source: numerical: 0.1 bar, 1 % of the operating drop; read-only at run time
+      prv_flow_force_factor: 0.1  # steady flow force on the spool relative to a sharp edge's 2 C_q w cos(69 deg) dp x (< 1: flow-force compensated spool) [-]; source: Merritt (1967) sec. 5.4 (sharp edge = 1); compensation: assumed; read-only at run time
     sensors:
       p_a:
         decimation: 1  # sensor p_a: a sample is output when tick_index % decimation == 0; integer >= 1 [ticks]; live-changeable

@@ -1,4 +1,5 @@
-"""Line-A/chamber-A resonance against entrained air and the PRV model.
+"""
+Line-A/chamber-A resonance against entrained air and the PRV model.
 
 ``python -m hydro_rig_sim.resonance`` prints the table of README "Entrained air": the
 linearised frequency of the oil column of line A against the compliance of chamber A
@@ -11,7 +12,7 @@ import argparse
 import datetime
 import math
 
-from hydro_rig_sim.analysis import FREQUENCY_WINDOW, dominant_frequency, peak_to_peak
+from hydro_rig_sim.analysis import dominant_frequency, FREQUENCY_WINDOW, peak_to_peak
 from hydro_rig_sim.cli import load_parameters
 from hydro_rig_sim.model import RigParameters
 from hydro_rig_sim.model.parameters import PRV_DYNAMIC, PRV_LAG
@@ -22,7 +23,8 @@ AIR_FRACTIONS = (0.0, 0.001, 0.002, 0.005, 0.01, 0.02, 0.05)
 
 
 def line_chamber_frequency(params: RigParameters, pressure: float) -> float:
-    """Linearised resonance [Hz]: sqrt(E A_i / (rho l_A V_A)) / 2 pi at gauge pressure [Pa].
+    """
+    Linearised resonance [Hz]: sqrt(E A_i / (rho l_A V_A)) / 2 pi at gauge pressure [Pa].
 
     V_A = (L + alpha) B_A (piston on the cap x = 0), E = eq. (3) with the entrained air;
     the supply is taken as a stiff pressure source (the lag PRV).
@@ -33,7 +35,8 @@ def line_chamber_frequency(params: RigParameters, pressure: float) -> float:
 
 
 def prv_inertance(params: RigParameters, pressure: float) -> float:
-    """Inertance [Pa s^2/m^3] the heavily damped dynamic PRV adds in series with line A.
+    """
+    Inertance [Pa s^2/m^3] the heavily damped dynamic PRV adds in series with line A.
 
     Linearised at the outlet pressure [Pa] with the inlet edge metering: the valve's
     impedance is (m_v s^2 + b_v s + k_v) / (K_q A_v), K_q = C_q w sqrt(2 dp / rho) the
@@ -54,7 +57,8 @@ def coupled_frequency(params: RigParameters, pressure: float) -> float:
 
 def simulated_frequency(params: RigParameters, scenario: str = 'paper',
                         duration: float = 2.5) -> float:
-    """P_A's dominant frequency [Hz] after the first impact (analysis.FREQUENCY_WINDOW).
+    """
+    P_A's dominant frequency [Hz] after the first impact (analysis.FREQUENCY_WINDOW).
 
     NaN if the piston does not reach the cap early enough.
     """
@@ -70,8 +74,12 @@ def simulated_frequency(params: RigParameters, scenario: str = 'paper',
 
 def frequency_table(base: RigParameters, fractions=AIR_FRACTIONS, pressure: float = 1.1e6,
                     scenario: str = 'paper') -> list:
-    """Rows (air fraction, E_eff [Pa], linearised [Hz], simulated lag [Hz], linearised
-    with the dynamic PRV [Hz], simulated dynamic [Hz])."""
+    """
+    Tabulate the frequencies against the air fraction.
+
+    Rows (air fraction, E_eff [Pa], linearised [Hz], simulated lag [Hz], linearised
+    with the dynamic PRV [Hz], simulated dynamic [Hz]).
+    """
     rows = []
     for fraction in fractions:
         lag = base.replace(air_fraction=fraction, prv_model=PRV_LAG)
@@ -84,7 +92,8 @@ def frequency_table(base: RigParameters, fractions=AIR_FRACTIONS, pressure: floa
 
 
 def lab_mechanisms(lab: RigParameters, scenario: str = 'lab', duration: float = 6.0) -> list:
-    """Rows (label, P_A frequency [Hz], P_A p-p 1 s and 4 s after the impact [Pa]).
+    """
+    Rows (label, P_A frequency [Hz], P_A p-p 1 s and 4 s after the impact [Pa]).
 
     The lab preset with each mechanism switched off in turn: which one lowers the frequency.
     """
@@ -110,7 +119,7 @@ def main(argv=None) -> int:
     parser.add_argument('--pressure', type=float, default=1.1e6,
                         help='gauge pressure of the linearisation [Pa] (default 11 bar)')
     parser.add_argument('--lab', default='config/lab.yaml', metavar='FILE',
-                        help='lab parameter file for the mechanism table (default config/lab.yaml)')
+                        help='lab parameters for the mechanism table (default config/lab.yaml)')
     args = parser.parse_args(argv)
     base = RigParameters.defaults()
     print(f'# {datetime.date.today()}  scenario {args.scenario}, linearised at '

@@ -1,15 +1,11 @@
-"""Issue 10 parts 1-3: entrained air, the dynamic PRV and the lab preset.
+"""
+Issue 10 parts 1-3: entrained air, the dynamic PRV and the lab preset.
 
 Expected values come from the equations (mixture compliance, steady force balance of the
 spool, mass balance of the outlet volume) and from the paper's figures, not from stored
 runs of this code; the paper figures are those README "Measured figures" prints.
 """
 import math
-
-from hypothesis import given, settings
-from hypothesis import strategies as st
-import numpy as np
-import pytest
 
 from hydro_rig_sim.analysis import dominant_frequency, peak_to_peak, summary
 from hydro_rig_sim.cli import load_parameters
@@ -21,6 +17,10 @@ from hydro_rig_sim.model.prv import metering_flow
 from hydro_rig_sim.resonance import coupled_frequency, line_chamber_frequency
 from hydro_rig_sim.scenarios import load_scenario, scenario_from_mapping
 from hydro_rig_sim.simulation import simulate
+from hypothesis import given, settings
+from hypothesis import strategies as st
+import numpy as np
+import pytest
 
 P = RigParameters.defaults()
 DYNAMIC = P.replace(prv_model=1)

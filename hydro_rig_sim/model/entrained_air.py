@@ -1,4 +1,5 @@
-"""Entrained (free) air in the oil: effective bulk modulus of the liquid-gas mixture.
+"""
+Entrained (free) air in the oil: effective bulk modulus of the liquid-gas mixture.
 
 Not in the paper (Section IV suspects "entrapped air" for the measured frequency being
 half the simulated one). A volume V_l of liquid with modulus E_l(P), eq. (3), carries
@@ -13,14 +14,14 @@ the series compliance of the two phases. This is the form of Simscape's Hydrauli
 block ("relative amount of trapped air") and of Jelali & Kroll, Hydraulic Servo-systems
 (2003), sec. 3.1. Air is taken as not dissolving on the time scale of an oscillation.
 """
-from numba import njit
-
 from hydro_rig_sim.constants import ATMOSPHERIC_PRESSURE
+from numba import njit
 
 
 @njit(cache=True)
 def mixture_bulk_modulus(e_liquid, p_gauge, air_fraction, n):
-    """E_eff [Pa] of oil (modulus e_liquid [Pa]) with free air, at gauge pressure p [Pa].
+    """
+    E_eff [Pa] of oil (modulus e_liquid [Pa]) with free air, at gauge pressure p [Pa].
 
     air_fraction = 0 returns e_liquid unchanged (the paper's model, to the bit).
     """

@@ -1,4 +1,5 @@
-"""Dynamic pressure-reducing valve (``prv_model = 1``): spool, metering edges, outlet volume.
+"""
+Dynamic pressure-reducing valve (``prv_model = 1``): spool, metering edges, outlet volume.
 
 Not in the paper (Section V: "the transfer characteristics of PRV and its dynamic behavior
 self where not a part of this investigation"); the lag of valves.py stays the default.
@@ -69,8 +70,9 @@ def metering_conductance(x, p_out, p_in, p_tank, c_q, width, x_max, rho, dp_lami
 def spool_acceleration(x, v, p_set, p_out, p_in, p_tank, m_v, area, spring, damping,
                        c_q, width, x_max, flow_force_factor):
     """Eq. (P1): dv/dt of the spool [m/s^2]."""
-    f_flow = flow_force_factor * JET_FACTOR * c_q * width * abs(edge_drop(x, p_out, p_in, p_tank)) * (
-        min(x, x_max) if x >= 0.0 else max(x, -x_max))
+    opening = min(x, x_max) if x >= 0.0 else max(x, -x_max)
+    f_flow = (flow_force_factor * JET_FACTOR * c_q * width
+              * abs(edge_drop(x, p_out, p_in, p_tank)) * opening)
     force = area * (p_set - p_out) - spring * x - damping * v - f_flow
     beyond = abs(x) - x_max
     if beyond > 0.0:
