@@ -185,3 +185,32 @@ def test_lab_preset_reproduces_the_experiment(lab):
     for start in (1.0, 2.0, 4.0):                                # Fig. 7: for seconds
         assert window_ptp(r, 'p_a', start) > 2 * BAR
     assert window_ptp(r, 'p_a', 4.0) >= 0.5 * window_ptp(r, 'p_a', 1.0)
+
+
+@settings(max_examples=8, deadline=None)
+@given(steps=st.lists(st.tuples(st.floats(0.0, 3.0e6), st.sampled_from([-1.0, 0.0, 0.3, 1.0])),
+                      min_size=2, max_size=4),
+       air=st.sampled_from([0.0, 0.008, 0.05]))
+def test_dynamic_prv_random_commands_stay_finite_and_bounded(steps, air):
+    params = LIGHTLY_DAMPED.replace(air_fraction=air)
+    sc = scenario_from_mapping({
+        'name': 'fuzz', 'duration': 0.3 * len(steps),
+        'prv_setpoint': {'points': [[0.3 * i, min(p, 2.9e6)] for i, (p, _) in enumerate(steps)]},
+        'bdcv_command': {'points': [[0.3 * i, u] for i, (_, u) in enumerate(steps)]}})
+    r = simulate(sc, params)
+    for name in ('p_a', 'p_b', 'p_prv', 'q_a', 'q_b', 'x'):
+        assert np.all(np.isfinite(r.columns[name]))
+    assert np.all((r.columns['x'] >= 0.0) & (r.columns['x'] <= P.L))
+    assert r.columns['p_prv'].min() >= P.P_v
+
+
+def test_bad_prv_model_in_a_parameter_file_is_a_one_line_error(tmp_path):
+    import subprocess
+    import sys
+    path = tmp_path / 'bad.yaml'
+    path.write_text('prv_model: 0.5\n')
+    result = subprocess.run([sys.executable, '-m', 'hydro_rig_sim', 'simulate', '--params',
+                             str(path), '--duration', '0.01'], capture_output=True, text=True)
+    assert result.returncode == 2
+    assert result.stderr.strip().splitlines() == [
+        'hydro_rig: error: prv_model: must be 0 (lag) or 1 (dynamic) (got 0.5)']
