@@ -3,7 +3,8 @@
 PRV: its outlet pressure P_PRV is the supply pressure P_s of eq. (1). The paper
 feeds the model a P_s "of the same principal shape, yet without oscillations" as
 the measured P_PRV; here it is a first-order lag of the setpoint,
-dP_s/dt = (P_set - P_s) / tau_prv, independent of the flow drawn.
+dP_s/dt = (P_set - P_s) / tau_prv, independent of the flow drawn (prv_model = 0, the
+default; prv_model = 1 is the spool valve of prv.py, coupled to the flow it delivers).
 
 BDCV: spool position s follows the command u in [-1, 1] with a first-order lag
 tau_spool. s > 0 connects supply -> A and B -> tank (s = 1 is the paper's fully
