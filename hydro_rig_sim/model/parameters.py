@@ -18,6 +18,9 @@ from hydro_rig_sim.model.bulk_modulus import bulk_modulus as eq3_bulk_modulus
 
 POSITIVE = (0.0, math.inf, "()")        # (low, high, which ends are open or closed)
 NON_NEGATIVE = (0.0, math.inf, "[)")
+LEE_1977 = ("empirical formula of Lee (1977) as given in Jelali & Kroll, Hydraulic "
+            "Servo-systems (2003), eq. 3.21")
+PRV_LAG, PRV_DYNAMIC = 0, 1     # values of prv_model
 
 
 def _p(default, unit, description, symbol=None, live=False, source="Table I", bounds=POSITIVE):
@@ -63,17 +66,16 @@ class RigParameters:
 
     # --- not given by the paper: assumptions (see config/rig.yaml) ----------
     E_max: float = _p(1.8e9, "Pa", "upper bound of the bulk modulus, eq. (3)", "E_max",
-                      bounds=(1e8, 1e10, "[]"),
-                      source="assumed: mineral oil, form of Jelali & Kroll (2003)")
+                      bounds=(1e8, 1e10, "[]"), source=LEE_1977)
     P_max: float = _p(2.8e7, "Pa", "reference (maximum) pressure of eq. (3)", "P_max",
-                      bounds=(1e6, 1e9, "[]"),
-                      source="assumed: 280 bar rating, form of Jelali & Kroll (2003)")
-    c1: float = _p(0.5, "-", "bulk modulus scale, eq. (3)", "c1", source="assumed, see P_max",
+                      bounds=(1e6, 1e9, "[]"), source=LEE_1977)
+    c1: float = _p(0.5, "-", "bulk modulus scale, eq. (3)", "c1", source=LEE_1977,
                    bounds=(1e-3, 10.0, "[]"))    # c1-c3 also: E(P) > 0 in validate()
     c2: float = _p(90.0, "-", "bulk modulus pressure gain, eq. (3)", "c2",
-                   source="assumed, see P_max", bounds=(0.0, 1e4, "[]"))
-    c3: float = _p(3.0, "-", "bulk modulus offset, eq. (3); log is log10", "c3",
-                   source="assumed, see P_max", bounds=(1e-3, 1e3, "[]"))
+                   source=LEE_1977, bounds=(0.0, 1e4, "[]"))
+    c3: float = _p(3.0, "-", "bulk modulus offset, eq. (3); log is log10 (E(P_max) = 0.98 E_max; "
+                   "with ln it would be 2.27 E_max)", "c3", source=LEE_1977,
+                   bounds=(1e-3, 1e3, "[]"))
     alpha: float = _p(0.03, "m", "dead length added to both chambers (line volume A_i*l_A/B_A)",
                       "alpha", source="assumed: port-A line volume expressed as chamber-A length",
                       bounds=(1e-3, 1.0, "[]"))
@@ -99,6 +101,63 @@ class RigParameters:
     dt: float = _p(2.0e-5, "s", "integration step (W-method, fixed)", None,
                    source="numerical: see benchmarks/bench_model.py",
                    bounds=(1e-6, 1e-4, "[]"))
+
+
+    # --- issue 10: entrained air, dynamic PRV (appended; see README "The model") ----
+    air_fraction: float = _p(
+        0.0, "-", "entrained free-air volume fraction V_g/(V_g+V_l) at atmospheric pressure, "
+        "mixed into eq. (3)'s E(P) in every volume; 0 = the paper's model", None,
+        source="assumed; liquid-gas mixture of Simscape's Hydraulic Fluid block / Jelali & "
+        "Kroll (2003) sec. 3.1", bounds=(0.0, 0.5, "[]"))
+    air_polytropic_index: float = _p(
+        1.4, "-", "polytropic index n of the entrained air (1 isothermal, 1.4 adiabatic)", None,
+        source="assumed: adiabatic, the oscillations are fast (tens of Hz)",
+        bounds=(1.0, 1.4, "[]"))
+    prv_model: float = _p(
+        0.0, "-", "PRV model: 0 = lag (first-order lag of the setpoint, tau_prv), 1 = dynamic "
+        "(spool mass-spring-damper, metering flow, outlet volume; ROS prv.model: lag or dynamic)",
+        None, source="own", bounds=(0.0, 1.0, "[]"))
+    prv_p_in: float = _p(
+        3.0e6, "Pa", "PRV inlet (pump line) pressure, constant, gauge", None,
+        source="assumed: 30 bar pump relief setting (the paper: nearly constant)", bounds=(1e5, 1e8, "[]"))
+    prv_mass: float = _p(
+        0.1, "kg", "moving mass of the PRV spool and solenoid armature", None,
+        source="assumed: NG6 direct-operated proportional PRV with its armature", bounds=(1e-4, 10.0, "[]"))
+    prv_area: float = _p(
+        2.827e-5, "m^2", "spool end area on which P_PRV acts against the solenoid force "
+        "(6 mm spool)", None, source="assumed: NG6 spool diameter 6 mm", bounds=(1e-7, 1e-2, "[]"))
+    prv_spring: float = _p(
+        500.0, "N/m", "spool spring rate about the null (with the flow force: the droop)",
+        None, source="assumed: soft centring spring of a proportional-solenoid valve",
+        bounds=(0.0, 1e7, "[]"))
+    prv_damping: float = _p(
+        1500.0, "N s/m", "viscous damping of the spool (damping orifice and annulus)", None,
+        source="assumed: a well-damped set (400 with prv_mass 0.3: the lightly damped set)",
+        bounds=(0.0, 1e6, "[]"))
+    prv_width: float = _p(
+        1.88e-2, "m", "metering-edge width (area gradient) of both edges, P->A and A->T", None,
+        source="assumed: full circumference of the 6 mm spool", bounds=(1e-4, 1.0, "[]"))
+    prv_c_q: float = _p(
+        0.67, "-", "discharge coefficient C_q of the metering edges", None,
+        source="Hopsan valve components' default C_q", bounds=(0.0, 1.0, "(]"))
+    prv_x_max: float = _p(
+        1.0e-3, "m", "spool travel to the end stops; the edges are fully open there", None,
+        source="assumed: NG6 valve class, +-1 mm", bounds=(1e-5, 1e-2, "[]"))
+    prv_volume: float = _p(
+        2.0e-5, "m^3", "oil volume between PRV outlet and BDCV (V_o)", None,
+        source="assumed: 0.3 m of the 7 mm line + valve bodies", bounds=(1e-7, 1e-2, "[]"))
+    prv_bleed: float = _p(
+        1.0e-12, "m^3/(s Pa)", "laminar bleed (pilot drain, leakage) of the outlet to the tank",
+        None, source="assumed: 0.07 l/min at 11 bar", bounds=(0.0, 1e-8, "[]"))
+    prv_dp_laminar: float = _p(
+        1.0e4, "Pa", "pressure drop below which the metering-edge flow turns laminar "
+        "(regularises the square root at zero drop)", None,
+        source="numerical: 0.1 bar, 1 % of the operating drop", bounds=(1e2, 1e6, "[]"))
+    prv_flow_force_factor: float = _p(
+        0.1, "-", "steady flow force on the spool relative to a sharp edge's "
+        "2 C_q w cos(69 deg) dp x (< 1: flow-force compensated spool)", None,
+        source="Merritt (1967) sec. 5.4 (sharp edge = 1); compensation: assumed",
+        bounds=(0.0, 1.0, "[]"))
 
     # ------------------------------------------------------------------------
     @classmethod
@@ -145,6 +204,12 @@ class RigParameters:
             return float("nan")
         return float(eq3_bulk_modulus(float(p), self.c1, self.c2, self.c3, self.E_max, self.P_max))
 
+    def effective_bulk_modulus(self, p: float) -> float:
+        """E(P) of eq. (3) with the entrained air mixed in (model/entrained_air.py) [Pa]."""
+        from hydro_rig_sim.model.entrained_air import mixture_bulk_modulus
+        return float(mixture_bulk_modulus(self.bulk_modulus(p), p, self.air_fraction,
+                                          self.air_polytropic_index))
+
     def validate(self) -> None:
         """Raise ParameterError naming the first non-physical field (its range, short numbers)."""
         for f in dataclasses.fields(self):
@@ -162,6 +227,10 @@ class RigParameters:
                     f"E(P): bulk modulus of eq. (3) must be positive over [P_v, P_max]; "
                     f"E({p:.3g} Pa) = {e:.3g} Pa with c1={self.c1:.3g}, c2={self.c2:.3g}, "
                     f"c3={self.c3:.3g}, E_max={self.E_max:.3g}")
+        _require("prv_model", self.prv_model in (PRV_LAG, PRV_DYNAMIC),
+                 "must be 0 (lag) or 1 (dynamic)", self.prv_model)
+        _require("P_v", self.air_fraction == 0.0 or self.P_v > -ATMOSPHERIC_PRESSURE,
+                 "must be above -1 atm (absolute 0) with entrained air", self.P_v)
         # Explicit treatment of the oil springs needs omega*dt small (see integrator.py).
         omega = self.stiffest_mode()
         _require("dt", omega * self.dt <= 0.1,
@@ -173,6 +242,8 @@ class RigParameters:
         e_hi = max(self.bulk_modulus(self.P_max), self.bulk_modulus(self.P_v))
         mech = e_hi * max(self.B_A, self.B_B) / (self.alpha * self.m)
         pipe = e_hi * self.A_i / (self.alpha * min(self.B_A, self.B_B) * self.rho * min(self.l_A, self.l_B))
+        if self.prv_model == PRV_DYNAMIC:       # the line against the PRV outlet volume V_o
+            pipe += e_hi * self.A_i / (self.prv_volume * self.rho * min(self.l_A, self.l_B))
         return math.sqrt(mech + pipe)
 
 
