@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from hydro_rig_sim.faults import FaultInjector, HEALTHY, label_statuses
 from hydro_rig_sim.model import Rig, RigParameters
 from hydro_rig_sim.model.rig import default_initial_state
 from hydro_rig_sim.scenarios import Scenario
@@ -25,6 +26,12 @@ class TickSample:
     truth: dict        # p_a, p_b, p_prv [Pa gauge], q_a, q_b [m^3/s], x [m], v [m/s], force [N], contact
     sensors: dict      # name -> reading (SI, gauge) or None when not due
     variances: dict    # name -> sensor noise variance (SI^2)
+    stamps: dict | None = None        # name -> measurement stamp [ns] if not stamp_ns (delay)
+    fault_labels: tuple | None = None  # ground_truth/faults content when due this tick
+
+    def stamp_of(self, name: str) -> int:
+        """Measurement stamp [ns] of sensor ``name``'s reading (the tick stamp by default)."""
+        return self.stamp_ns if not self.stamps else self.stamps.get(name, self.stamp_ns)
 
 
 class RigEmulator:
@@ -42,6 +49,7 @@ class RigEmulator:
         self._initial = scenario.initial_state(params) if scenario else default_initial_state(params)
         self.rig = Rig(params, self._initial)
         self.sensors = SensorBank(sensor_params or default_sensor_parameters(), sample_rate_hz, seed)
+        self._faults = FaultInjector(scenario.faults if scenario else (), seed, self.period_ns)
         self._defaults = {"prv": float(initial_prv_setpoint), "bdcv": float(initial_bdcv_command)}
         for name, value in self._defaults.items():
             reason = self._check(name, value)
@@ -108,6 +116,42 @@ class RigEmulator:
         self._commands = dict(self._defaults)
         self._from_scenario = {name: self.scenario is not None for name in INPUTS}
         self.last_command_time_s = {name: None for name in INPUTS}
+        self._faults.reset()
+        self._plant_faults = HEALTHY
+        self._stuck_spool = None
+        self.rig.set_fault_terms()
+
+    # -- faults ---------------------------------------------------------------
+    @property
+    def faults(self) -> tuple:
+        """The configured faults (hydro_rig_sim.faults.Fault), from the scenario."""
+        return self._faults.faults
+
+    def fault_status(self) -> tuple:
+        """Per configured fault at the current time: FaultStatus(id, target, kind, active, magnitude)."""
+        return self._faults.status(self.t)
+
+    def fault_labels(self) -> tuple:
+        """The ground_truth/faults DiagnosticArray content now, as plain data (label_statuses)."""
+        return label_statuses(self.fault_status())
+
+    def _apply_plant_faults(self, t0, p_set, u_cmd):
+        pf = self._faults.plant(t0)
+        if pf != self._plant_faults:
+            params = self.rig.params
+            terms = {"leak_ab": pf.internal_leakage, "leak_at": pf.external_leakage_a,
+                     "leak_bt": pf.external_leakage_b}
+            if pf.friction != 1.0:
+                terms.update(c4=params.c4 * pf.friction, c5=params.c5 * pf.friction)
+            self.rig.set_fault_terms(**terms)
+            self._plant_faults = pf
+        if pf.spool_stuck:
+            if self._stuck_spool is None:
+                self._stuck_spool = self.rig.state.spool
+            u_cmd = self._stuck_spool
+        else:
+            self._stuck_spool = None
+        return p_set * pf.supply, u_cmd
 
     def set_rig_parameters(self, params: RigParameters) -> None:
         self.rig.set_parameters(params)
@@ -118,11 +162,20 @@ class RigEmulator:
             self._commands["prv"] = self.scenario.prv_setpoint.at(t0)
         if self._from_scenario["bdcv"]:
             self._commands["bdcv"] = self.scenario.bdcv_command.at(t0)
-        self.rig.advance(self.period, self._commands["prv"], self._commands["bdcv"])
+        p_set, u_cmd = self._commands["prv"], self._commands["bdcv"]
+        if self._faults.plant_faults:
+            p_set, u_cmd = self._apply_plant_faults(t0, p_set, u_cmd)
+        self.rig.advance(self.period, p_set, u_cmd)
         self.index += 1
         s = self.rig.state
         truth = {"p_a": s.p_a, "p_b": s.p_b, "p_prv": s.p_prv, "q_a": s.q_a, "q_b": s.q_b,
                  "x": s.x, "v": s.v, "force": self.rig.net_force, "contact": self.rig.contact}
         readings = self.sensors.sample(self.index, truth)
         variances = {name: self.sensors.variance(name) for name in readings}
-        return TickSample(self.index, self.index * self.period_ns, truth, readings, variances)
+        stamp = self.index * self.period_ns
+        if not self._faults.faults:
+            return TickSample(self.index, stamp, truth, readings, variances)
+        ranges = {n: (p.range_min, p.range_max) for n, p in self.sensors.parameters.items()}
+        readings, stamps = self._faults.apply_sensors(self.index, stamp, readings, ranges)
+        labels = self.fault_labels() if self._faults.labels_due(stamp) else None
+        return TickSample(self.index, stamp, truth, readings, variances, stamps, labels)

@@ -21,6 +21,7 @@ from numba import njit
 
 from hydro_rig_sim.model.bulk_modulus import bulk_modulus
 from hydro_rig_sim.model.chamber import physical_pressure, pressure_derivative
+from hydro_rig_sim.model.leakage import leakage_flow
 from hydro_rig_sim.model.pipe import flow_rate_derivative, flow_rate_stiffness
 from hydro_rig_sim.model.piston import acceleration, friction_stiffness, hydraulic_force
 from hydro_rig_sim.model.valves import lag_derivative, port_pressures, throttled_loss
@@ -64,10 +65,18 @@ class Coefficients(NamedTuple):
     tau_prv: float
     tau_spool: float
     spool_closed: float
+    # Fault terms (hydro_rig_sim/faults), not RigParameters: healthy = 0, m^3/(s Pa).
+    leak_ab: float = 0.0      # internal leakage A -> B
+    leak_at: float = 0.0      # external leakage A -> tank
+    leak_bt: float = 0.0      # external leakage B -> tank
 
     @classmethod
     def from_parameters(cls, p) -> "Coefficients":
-        return cls(**{name: float(getattr(p, name)) for name in cls._fields})
+        return cls(**{name: float(getattr(p, name)) for name in cls._fields
+                      if name not in FAULT_TERMS})
+
+
+FAULT_TERMS = ("leak_ab", "leak_at", "leak_bt")
 
 
 @njit(cache=True)
@@ -107,8 +116,11 @@ def rhs(y, contact, p_set, u_cmd, c, dy):
     vol_b = (x + c.alpha) * c.B_B
     e_a = bulk_modulus(p_a, c.c1, c.c2, c.c3, c.E_max, c.P_max)
     e_b = bulk_modulus(p_b, c.c1, c.c2, c.c3, c.E_max, c.P_max)
-    dy[PA] = pressure_derivative(e_a, vol_a, y[QA] + c.B_A * v)
-    dy[PB] = pressure_derivative(e_b, vol_b, -(y[QB] + c.B_B * v))
+    q_ab = leakage_flow(c.leak_ab, p_a, p_b)
+    dy[PA] = pressure_derivative(e_a, vol_a, y[QA] + c.B_A * v - q_ab
+                                 - leakage_flow(c.leak_at, p_a, c.P_t))
+    dy[PB] = pressure_derivative(e_b, vol_b, -(y[QB] + c.B_B * v) + q_ab
+                                 - leakage_flow(c.leak_bt, p_b, c.P_t))
 
     # Piston, eqs. (5), (6); held at a cap it does not move.
     if contact == 0:

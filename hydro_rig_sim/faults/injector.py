@@ -1,0 +1,228 @@
+"""
+FaultInjector: plays a scenario's faults tick by tick (no ROS), with ground-truth labels.
+
+Plant faults are evaluated at the start of each tick (like the commands) and returned as
+``PlantFaults`` for the emulator to apply to the model. Sensor faults act at each sample's
+instant on the transmitter's output, in the order the scenario lists them, and the result is
+saturated to the sensor's range again. Every random draw comes from the fault's own stream,
+``numpy.random.SeedSequence(seed, spawn_key=(FAULT_STREAM_KEY, *sha256(id)))``: the same seed
+gives the same faults to the bit, and adding a fault does not change another's draws.
+"""
+from __future__ import annotations
+
+from collections import deque
+import hashlib
+from typing import NamedTuple
+
+import numpy as np
+
+from hydro_rig_sim.faults.schema import Fault, MAX_DELAY_S, PLANT
+
+#: First spawn-key word of the fault streams (the sensor noise streams use other keys).
+FAULT_STREAM_KEY = 0x46415554
+#: Levels of the label statuses (diagnostic_msgs/DiagnosticStatus OK and WARN).
+OK, WARN = 0, 1
+#: Labels are published at every change of a level and at this period of simulation time.
+LABEL_PERIOD_NS = 1_000_000_000
+HARDWARE_ID = 'hydro_rig_sim'
+
+
+class PlantFaults(NamedTuple):
+    """What the plant faults change over one tick (healthy: 0, 0, 0, 1, 1, False)."""
+
+    internal_leakage: float = 0.0    # m^3/(s Pa), A -> B
+    external_leakage_a: float = 0.0  # m^3/(s Pa), A -> tank
+    external_leakage_b: float = 0.0  # m^3/(s Pa), B -> tank
+    friction: float = 1.0            # factor on c4 and c5
+    supply: float = 1.0              # factor on the PRV setpoint
+    spool_stuck: bool = False
+
+
+HEALTHY = PlantFaults()
+
+
+class FaultStatus(NamedTuple):
+    id: str
+    target: str
+    kind: str
+    active: bool
+    magnitude: float   # the kind's magnitude in force (0, or 1 for factors, while inactive)
+
+
+def fault_stream(seed: int, fault_id: str) -> np.random.Generator:
+    """The fault's own PCG64 stream, derived from the run seed and its id."""
+    digest = hashlib.sha256(fault_id.encode()).digest()
+    key = (FAULT_STREAM_KEY,) + tuple(int.from_bytes(digest[i:i + 4], 'little')
+                                      for i in range(0, 16, 4))
+    return np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=key)))
+
+
+class _SensorFault:
+    __slots__ = ('fault', 'rng', 'held', 'previous', 'history', 'last_out')
+
+    def __init__(self, fault: Fault, seed: int, period: float):
+        self.fault = fault
+        self.rng = fault_stream(seed, fault.id)
+        self.held = None                        # stuck: the value repeated
+        self.previous = None                    # stuck: the last reading before onset
+        depth = int(round(MAX_DELAY_S / period)) + 2 if fault.kind == 'delay' else 0
+        self.history = deque(maxlen=depth)      # (tick index, value, stamp)
+        self.last_out = -1                      # index of the last sample passed on (delay)
+
+
+class FaultInjector:
+    """The faults of one run: plant state per tick, sensor chains per sample, labels."""
+
+    def __init__(self, faults, seed: int, period_ns: int):
+        self.faults = tuple(faults)
+        self.seed = int(seed)
+        self.period_ns = int(period_ns)
+        self.period = self.period_ns * 1e-9
+        self.plant_faults = tuple(f for f in self.faults if f.target == PLANT)
+        self.reset()
+
+    def reset(self) -> None:
+        """Streams re-seeded, delay lines and stuck values cleared, labels re-published."""
+        self._sensor = {}
+        for f in self.faults:
+            if f.target != PLANT:
+                self._sensor.setdefault(f.target, []).append(
+                    _SensorFault(f, self.seed, self.period))
+        self._last_levels = None
+        self._next_label_ns = 0
+        self._last_reading = {}
+
+    # -- plant ------------------------------------------------------------------------------
+    def plant(self, t: float) -> PlantFaults:
+        """Combined plant faults in force over the tick starting at t [s]."""
+        if not self.plant_faults:
+            return HEALTHY
+        leak, ext_a, ext_b, friction, supply, stuck = 0.0, 0.0, 0.0, 1.0, 1.0, False
+        for f in self.plant_faults:
+            if not f.active(t):
+                continue
+            m = f.current_magnitude(t)
+            if f.kind == 'internal_leakage':
+                leak += m
+            elif f.kind == 'external_leakage':
+                if f.chamber == 'a':
+                    ext_a += m
+                else:
+                    ext_b += m
+            elif f.kind == 'friction':
+                friction *= m
+            elif f.kind == 'supply_drop':
+                supply *= m
+            elif f.kind == 'bdcv_stuck':
+                stuck = True
+        return PlantFaults(leak, ext_a, ext_b, friction, supply, stuck)
+
+    # -- sensors ----------------------------------------------------------------------------
+    def apply_sensors(self, index: int, stamp_ns: int, readings: dict, ranges: dict):
+        """
+        Apply the sensor faults to one tick's readings.
+
+        ``readings``: name -> reading or None (not due); ``ranges``: name -> (low, high).
+        Returns (readings, stamps) with stamps: name -> measurement stamp [ns] for every
+        sensor that has faults (the tick stamp unless a delay holds the sample back).
+        """
+        if not self._sensor:
+            return readings, None
+        out = dict(readings)
+        stamps = {}
+        t = stamp_ns * 1e-9
+        for name, chain in self._sensor.items():
+            value, stamp, source = readings.get(name), stamp_ns, index
+            for sf in chain:
+                value, stamp, source = self._apply(sf, t, index, value, stamp, source)
+            if value is not None:
+                low, high = ranges[name]
+                value = min(max(value, low), high)
+                self._last_reading[name] = value
+            out[name] = value
+            stamps[name] = stamp
+        return out, stamps
+
+    def _apply(self, sf: _SensorFault, t, index, value, stamp, source):
+        f = sf.fault
+        kind = f.kind
+        if kind == 'delay':
+            return self._delay(sf, t, index, value, stamp, source)
+        active = f.active(t)
+        if kind == 'stuck':
+            if not active:
+                sf.held = None
+                if value is not None:
+                    sf.previous = value
+                return value, stamp, source
+            if sf.held is None:
+                sf.held = sf.previous if sf.previous is not None else value
+            return (sf.held if value is not None else None), stamp, source
+        if value is None or not active:
+            return value, stamp, source
+        share = f.envelope(t)
+        if kind == 'dropout':
+            return None, stamp, source
+        if kind == 'bias':
+            return value + f.magnitude * share, stamp, source
+        if kind == 'drift':
+            return value + f.magnitude * f.exposure(t), stamp, source
+        if kind == 'scale':
+            return value * (1.0 + (f.magnitude - 1.0) * share), stamp, source
+        if kind == 'noise':
+            return value + f.magnitude * share * float(sf.rng.standard_normal()), stamp, source
+        # spikes: one uniform draw per active sample; below p/2 up, below p down.
+        u = float(sf.rng.random())
+        if u < f.probability:
+            sign = 1.0 if u < 0.5 * f.probability else -1.0
+            return value + sign * f.magnitude * share, stamp, source
+        return value, stamp, source
+
+    def _delay(self, sf: _SensorFault, t, index, value, stamp, source):
+        if value is not None:
+            sf.history.append((source, value, stamp))
+        f = sf.fault
+        if not f.active(t):
+            if value is not None:
+                sf.last_out = source
+            return value, stamp, source
+        lag = int(round(f.current_magnitude(t) / self.period))
+        wanted = index - lag
+        for src, v, st in reversed(sf.history):
+            if src == wanted and src > sf.last_out:
+                sf.last_out = src
+                return v, st, src
+            if src < wanted:
+                break
+        return None, stamp, source
+
+    # -- labels -----------------------------------------------------------------------------
+    def status(self, t: float) -> tuple:
+        """Per fault at t [s]: (id, target, kind, active, current magnitude)."""
+        return tuple(FaultStatus(f.id, f.target, f.kind, f.active(t), f.current_magnitude(t))
+                     for f in self.faults)
+
+    def labels_due(self, stamp_ns: int) -> bool:
+        """True at the first call, at every change of a level and every LABEL_PERIOD_NS."""
+        t = stamp_ns * 1e-9
+        levels = tuple(f.active(t) for f in self.faults)
+        due = levels != self._last_levels or stamp_ns >= self._next_label_ns
+        if due:
+            self._last_levels = levels
+            self._next_label_ns = (stamp_ns // LABEL_PERIOD_NS + 1) * LABEL_PERIOD_NS
+        return due
+
+
+def label_statuses(statuses) -> tuple:
+    """
+    The ``ground_truth/faults`` DiagnosticArray content as plain data.
+
+    One dict per fault: name (the fault id), level (OK inactive, WARN active), message,
+    hardware_id and values ((key, value) strings: target, kind, magnitude).
+    """
+    return tuple({'name': s.id, 'level': WARN if s.active else OK,
+                  'message': 'active' if s.active else 'inactive', 'hardware_id': HARDWARE_ID,
+                  'values': (('target', s.target), ('kind', s.kind),
+                             ('magnitude', repr(float(s.magnitude))))}
+                 for s in statuses)
+
