@@ -158,8 +158,9 @@ class RigEmulator:
 
     def tick(self) -> TickSample:
         t0 = self.t
-        if self._from_scenario["prv"]:
-            self._commands["prv"] = self.scenario.prv_setpoint.at(t0)
+        if self._from_scenario["prv"]:   # clamped as the batch path does (np.clip)
+            self._commands["prv"] = min(max(self.scenario.prv_setpoint.at(t0), 0.0),
+                                        self.rig.params.p_prv_max)
         if self._from_scenario["bdcv"]:
             self._commands["bdcv"] = self.scenario.bdcv_command.at(t0)
         p_set, u_cmd = self._commands["prv"], self._commands["bdcv"]

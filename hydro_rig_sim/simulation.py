@@ -1,8 +1,14 @@
-"""Offline simulation of a scenario, faster than real time; CSV output."""
+"""Offline simulation of a scenario, faster than real time; CSV output.
+
+A scenario with plant faults runs the emulator's tick loop (the faults change the model
+between ticks); otherwise the compiled batch loop. Either way the CSV gains one 0/1 column
+``fault_<id>`` per configured fault (the schedule at each sample instant) after the standard
+columns.
+"""
 from __future__ import annotations
 
 import csv
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -24,6 +30,7 @@ class SimulationResult:
     columns: dict               # CSV_COLUMNS[1:] + "contact" -> arrays (SI, gauge)
     impacts: list               # list of Impact
     commands: dict              # "prv_setpoint", "bdcv_command" arrays, held on (t_k, t_k+1]
+    faults: dict = field(default_factory=dict)   # "fault_<id>" -> 0/1 array per sample
 
 
 def simulate(scenario: Scenario, params: RigParameters | None = None, duration: float | None = None,
@@ -36,10 +43,14 @@ def simulate(scenario: Scenario, params: RigParameters | None = None, duration: 
     n = int(round(duration * rate_hz))
     period = 1.0 / rate_hz
     times = np.arange(n + 1) * period
-    p_set, u_cmd = scenario.commands(times[:-1])
-    p_set = np.clip(p_set, 0.0, params.p_prv_max)
+    labels = {f"fault_{f.id}": np.array([1 if f.active(t) else 0 for t in times], dtype=np.int8)
+              for f in scenario.faults}
     initial = scenario.initial_state(params)
     check_state(initial, params)
+    if any(f.target == "plant" for f in scenario.faults):
+        return _simulate_ticks(scenario, params, n, rate_hz, times, labels)
+    p_set, u_cmd = scenario.commands(times[:-1])
+    p_set = np.clip(p_set, 0.0, params.p_prv_max)
     coeffs = Coefficients.from_parameters(params)
     y = np.array(initial, dtype=np.float64)
     samples = np.zeros((n + 1, SAMPLE_COLUMNS))
@@ -52,13 +63,45 @@ def simulate(scenario: Scenario, params: RigParameters | None = None, duration: 
     columns = {name: samples[:, i + 1] for i, name in enumerate(names)}
     impacts = [Impact(*map(float, row)) for row in events[:min(n_events, MAX_IMPACTS)]]
     return SimulationResult(samples[:, 0], columns, impacts,
-                            {"prv_setpoint": p_set, "bdcv_command": u_cmd})
+                            {"prv_setpoint": p_set, "bdcv_command": u_cmd}, labels)
+
+
+def _simulate_ticks(scenario, params, n, rate_hz, times, labels) -> SimulationResult:
+    """The emulator's tick loop (plays plant faults exactly as the node does)."""
+    from hydro_rig_sim.emulator import RigEmulator
+
+    emu = RigEmulator(params, sample_rate_hz=rate_hz, scenario=scenario)
+    names = CSV_COLUMNS[1:] + ("contact",)
+    columns = {name: np.zeros(n + 1) for name in names}
+    commands = {"prv_setpoint": np.zeros(n), "bdcv_command": np.zeros(n)}
+
+    def store(k):
+        state = emu.rig.state
+        for name in ("x", "v", "p_a", "p_b", "q_a", "q_b", "p_prv"):
+            columns[name][k] = getattr(state, name)
+        columns["u_bdcv"][k] = state.spool
+        columns["contact"][k] = int(emu.rig.contact)
+
+    store(0)
+    for k in range(n):
+        emu.tick()
+        commands["prv_setpoint"][k] = emu.prv_setpoint
+        commands["bdcv_command"][k] = emu.bdcv_command
+        store(k + 1)
+    return SimulationResult(times, columns, list(emu.rig.impacts), commands, labels)
 
 
 def write_csv(result: SimulationResult, path: str) -> None:
-    """Header row + one row per sample, SI units, gauge pressures; u_bdcv = spool position."""
+    """Header row + one row per sample, SI units, gauge pressures; u_bdcv = spool position.
+
+    Then one 0/1 column fault_<id> per configured fault (1 = active at that sample).
+    """
     with open(path, "w", newline="") as handle:
         writer = csv.writer(handle)
-        writer.writerow(CSV_COLUMNS)
+        writer.writerow(CSV_COLUMNS + tuple(result.faults))
         data = np.column_stack([result.t] + [result.columns[name] for name in CSV_COLUMNS[1:]])
-        writer.writerows(data.tolist())
+        if not result.faults:
+            writer.writerows(data.tolist())
+            return
+        flags = np.column_stack(list(result.faults.values())).tolist()
+        writer.writerows(row + flag for row, flag in zip(data.tolist(), flags))

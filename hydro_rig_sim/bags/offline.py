@@ -21,6 +21,7 @@ from .storage import BagError, BagWriter, TopicSpec, canonical_cdr
 from .topics import CLOCK_TOPIC, DIAGNOSTICS_TOPIC, published_topics
 
 DEFAULT_AMBIENT_PRESSURE = 101325.0
+FAULTS_TOPIC = 'ground_truth/faults'
 
 
 @dataclass
@@ -83,7 +84,8 @@ def write_offline_bag(out_dir: Path | str,
     """
     from rclpy.serialization import serialize_message
 
-    from hydro_rig_sim.ros.messages import clock_serialized, tick_messages_serialized
+    from hydro_rig_sim.ros.messages import (clock_serialized, fault_labels_message,
+                                            tick_messages_serialized)
 
     src = emulator_factory_or_scenario
     if hasattr(src, 'tick'):
@@ -104,6 +106,8 @@ def write_offline_bag(out_dir: Path | str,
     n_ticks = int(round(duration * rate))
 
     topics = published_topics(ground_truth=ground_truth, diagnostics=diagnostics, clock=clock)
+    if not getattr(emu, 'faults', ()):   # ground_truth/faults only when faults are configured
+        topics = [t for t in topics if t.name != FAULTS_TOPIC]
     specs = [TopicSpec(t.resolved(namespace), t.msgtype, (t.offered_qos(),)) for t in topics]
     rel_to_abs = {t.name: t.resolved(namespace) for t in topics}
     meta = {
@@ -128,6 +132,7 @@ def write_offline_bag(out_dir: Path | str,
         msgtypes = {t.name: t.msgtype for t in topics}
         clock_conn = conns.get(CLOCK_TOPIC)
         diag_conn = conns.get(DIAGNOSTICS_TOPIC)
+        faults_conn = conns.get(FAULTS_TOPIC)
         write = bag.write_conn
         step = max(1, n_ticks // 200)
         next_diag_ns = 1_000_000_000  # like the node: the first status after 1 s
@@ -140,6 +145,10 @@ def write_offline_bag(out_dir: Path | str,
             for rel, data in tick_messages_serialized(s, stamp, ambient_pressure, ground_truth):
                 name, conn = conns[rel]
                 write(conn, name, stamp, data)
+            if faults_conn is not None and s.fault_labels is not None:
+                write(faults_conn[1], faults_conn[0], stamp,
+                      canon(msgtypes[FAULTS_TOPIC],
+                            ser(fault_labels_message(s.fault_labels, stamp))))
             if diag_conn is not None and diag_fn is not None and stamp >= next_diag_ns:
                 write(diag_conn[1], diag_conn[0], stamp,
                       canon(msgtypes[DIAGNOSTICS_TOPIC], ser(diag_fn(emu, s, stamp))))

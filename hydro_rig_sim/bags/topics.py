@@ -23,14 +23,15 @@ class RigTopic:
     reliable: bool
     depth: int
     published: bool    # True: the node publishes it; False: the node subscribes to it
-    group: str = ''    # "sensor" | "ground_truth" | "diagnostics" | "clock" | "command"
+    group: str = ''    # "sensor" | "ground_truth" | "diagnostics" | "clock" | "command" | "faults"
+    transient_local: bool = False
 
     def resolved(self, namespace: str = '/') -> str:
         return resolve_topic(self.name, namespace)
 
     def offered_qos(self) -> Qos:
         """The QoS a recorder sees for this publisher (see ``qos_as_discovered``)."""
-        return qos_as_discovered(qos_from_spec(self.reliable, self.depth))
+        return qos_as_discovered(qos_from_spec(self.reliable, self.depth, self.transient_local))
 
 
 def resolve_topic(name: str, namespace: str = '/') -> str:
@@ -45,7 +46,7 @@ def rig_topics() -> list[RigTopic]:
     from hydro_rig_sim.ros.topics import TOPICS
 
     return [RigTopic(t.name, t.type, t.qos.reliability == 'reliable', int(t.qos.depth),
-                     t.direction == 'pub', t.group)
+                     t.direction == 'pub', t.group, t.qos.durability == 'transient_local')
             for t in TOPICS]
 
 

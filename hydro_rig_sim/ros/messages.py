@@ -52,32 +52,36 @@ def ns_from_stamp(stamp: Time) -> int:
 
 
 def _tick_fields(sample: Any, ambient_pressure: float,
-                 ground_truth: bool) -> Iterator[Tuple[str, str, str, tuple]]:
-    """THE mapping: ``(topic, kind, frame_id, values)`` per message of one tick.
+                 ground_truth: bool) -> Iterator[Tuple[str, str, str, tuple, int]]:
+    """THE mapping: ``(topic, kind, frame_id, values, lag_ns)`` per message of one tick.
 
     pressure: values = (absolute Pa, variance Pa^2); flow: (m^3/s,);
-    piston: (x m, v m/s, force N).
+    piston: (x m, v m/s, force N). lag_ns: how much older the measurement is than the tick
+    (a delayed sample keeps its measurement stamp: ``sample.stamps``), else 0.
     """
     ambient = float(ambient_pressure)
     sensors = sample.sensors
     variances = sample.variances
+    stamps = getattr(sample, "stamps", None)
     for name in PRESSURE_NAMES:
         value = sensors.get(name)
         if value is not None:
+            lag = sample.stamp_ns - stamps[name] if stamps and name in stamps else 0
             yield (SENSOR_TOPICS[name], PRESSURE, name,
-                   (float(value) + ambient, float(variances.get(name, 0.0))))
+                   (float(value) + ambient, float(variances.get(name, 0.0))), lag)
     for name in FLOW_NAMES:
         value = sensors.get(name)
         if value is not None:
-            yield SENSOR_TOPICS[name], FLOW, "", (float(value),)
+            yield SENSOR_TOPICS[name], FLOW, "", (float(value),), 0
     if ground_truth:
         truth = sample.truth
         for name in PRESSURE_NAMES:
-            yield GROUND_TRUTH_TOPICS[name], PRESSURE, name, (float(truth[name]) + ambient, 0.0)
+            yield (GROUND_TRUTH_TOPICS[name], PRESSURE, name,
+                   (float(truth[name]) + ambient, 0.0), 0)
         for name in FLOW_NAMES:
-            yield GROUND_TRUTH_TOPICS[name], FLOW, "", (float(truth[name]),)
+            yield GROUND_TRUTH_TOPICS[name], FLOW, "", (float(truth[name]),), 0
         yield (PISTON_TOPIC, PISTON, "",
-               (float(truth["x"]), float(truth["v"]), float(truth["force"])))
+               (float(truth["x"]), float(truth["v"]), float(truth["force"])), 0)
 
 
 # ------------------------------------------------------------ message objects
@@ -106,13 +110,18 @@ def tick_messages(sample: Any, stamp_ns: int, ambient_pressure: float = DEFAULT_
     """
     sec, nanosec = divmod(int(stamp_ns), _NS)
     out: List[Tuple[str, Any]] = []
-    for topic, kind, frame_id, values in _tick_fields(sample, ambient_pressure, ground_truth):
+    for topic, kind, frame_id, values, lag in _tick_fields(sample, ambient_pressure,
+                                                           ground_truth):
+        if lag:
+            sec, nanosec = divmod(int(stamp_ns) - lag, _NS)
         if kind == PRESSURE:
             msg = fluid_pressure(Time(sec=sec, nanosec=nanosec), frame_id, *values)
         elif kind == FLOW:
             msg = Float64(data=values[0])
         else:
             msg = piston_state(Time(sec=sec, nanosec=nanosec), *values)
+        if lag:
+            sec, nanosec = divmod(int(stamp_ns), _NS)
         out.append((topic, msg))
     return out
 
@@ -146,10 +155,12 @@ def tick_messages_serialized(sample: Any, stamp_ns: int,
     """Same as tick_messages, but each message as its CDR bytes (see module doc)."""
     sec, nanosec = divmod(int(stamp_ns), _NS)
     out: List[Tuple[str, bytes]] = []
-    for topic, kind, frame_id, values in _tick_fields(sample, ambient_pressure, ground_truth):
+    for topic, kind, frame_id, values, lag in _tick_fields(sample, ambient_pressure,
+                                                           ground_truth):
         if kind == PRESSURE:
             st, name, n = _PRESSURE_STRUCTS[frame_id]
-            data = st.pack(_ENCAPSULATION, sec, nanosec, n, name, values[0], values[1])
+            s, ns = divmod(int(stamp_ns) - lag, _NS) if lag else (sec, nanosec)
+            data = st.pack(_ENCAPSULATION, s, ns, n, name, values[0], values[1])
         elif kind == FLOW:
             data = _FLOAT64.pack(_ENCAPSULATION, values[0])
         else:
@@ -163,3 +174,16 @@ def clock_serialized(stamp_ns: int) -> bytes:
     """rosgraph_msgs/Clock CDR bytes for a stamp in ns."""
     sec, nanosec = divmod(int(stamp_ns), _NS)
     return _CLOCK.pack(_ENCAPSULATION, sec, nanosec)
+
+
+def fault_labels_message(statuses, stamp_ns: int):
+    """ground_truth/faults: the plain-data label statuses (emulator.fault_labels) as a message."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+    array = DiagnosticArray(status=[
+        DiagnosticStatus(level=bytes([s["level"]]), name=s["name"], message=s["message"],
+                         hardware_id=s["hardware_id"],
+                         values=[KeyValue(key=k, value=v) for k, v in s["values"]])
+        for s in statuses])
+    array.header.stamp = stamp_from_ns(stamp_ns)
+    return array

@@ -80,6 +80,10 @@ TOPICS: Tuple[TopicSpec, ...] = (
        "true flow Q_B, m^3/s (paper sign)", "ground_truth"),
     _t("ground_truth/piston", JOINT_STATE, "pub", RELIABLE_10,
        "name [piston]: position x (m), velocity v (m/s), effort net hydraulic force (N)", "ground_truth"),
+    _t("ground_truth/faults", DIAGNOSTIC_ARRAY, "pub", QoSSpec("reliable", "keep_last", 10,
+                                                             "transient_local"),
+       "fault labels: one status per scenario fault, OK inactive / WARN active; at every "
+       "change and 1 Hz (only with faults)", "faults"),
     _t("/diagnostics", DIAGNOSTIC_ARRAY, "pub", RELIABLE_10,
        "1 Hz status: real-time factor, missed ticks, contact, command ages, RMW", "diagnostics"),
     _t("/clock", CLOCK, "pub", RELIABLE_10,
