@@ -43,13 +43,15 @@ def simulate(scenario: Scenario, params: RigParameters | None = None, duration: 
     n = int(round(duration * rate_hz))
     period = 1.0 / rate_hz
     times = np.arange(n + 1) * period
-    labels = {f"fault_{f.id}": np.array([1 if f.active(t) else 0 for t in times], dtype=np.int8)
-              for f in scenario.faults}
+    stamps_s = np.arange(n + 1) * round(1e9 / rate_hz) * 1e-9     # as the emulator's stamps
+    labels = {f"fault_{f.id}": np.array([1 if f.active(t) else 0 for t in stamps_s],
+                                        dtype=np.int8) for f in scenario.faults}
     initial = scenario.initial_state(params)
     check_state(initial, params)
     if any(f.target == "plant" for f in scenario.faults):
         return _simulate_ticks(scenario, params, n, rate_hz, times, labels)
-    p_set, u_cmd = scenario.commands(times[:-1])
+    # Command instants exactly as RigEmulator.t computes them (one scalar rule, same bits).
+    p_set, u_cmd = scenario.commands(np.arange(n) * round(1e9 / rate_hz) * 1e-9)
     p_set = np.clip(p_set, 0.0, params.p_prv_max)
     coeffs = Coefficients.from_parameters(params)
     y = np.array(initial, dtype=np.float64)
