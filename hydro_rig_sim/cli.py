@@ -74,6 +74,8 @@ def cmd_simulate(args) -> int:
     if len(args.scenario) > 1 or args.sweep or args.seeds:
         raise ParameterError("several scenarios, --sweep and --seeds make a dataset: add --bag DIR")
     scenario = load_scenario(args.scenario[0])
+    for warning in scenario.warnings:
+        print(f"hydro_rig: warning: {warning}", file=sys.stderr)
     if args.rate <= 0 or (args.duration is not None and args.duration <= 0):
         raise ParameterError("--rate and --duration must be > 0")
     for path in (args.csv, args.plot):

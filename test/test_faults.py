@@ -3,15 +3,14 @@ import csv
 import dataclasses
 import math
 
-from hypothesis import given, settings, strategies as st
-import numpy as np
-import pytest
-
 from hydro_rig_sim.emulator import RigEmulator
 from hydro_rig_sim.errors import ScenarioError
 from hydro_rig_sim.faults import read_faults
 from hydro_rig_sim.scenarios import load_scenario
 from hydro_rig_sim.simulation import simulate, write_csv
+from hypothesis import given, settings, strategies as st
+import numpy as np
+import pytest
 
 RATE = 1000.0
 T = 1e-3
@@ -22,7 +21,7 @@ def _scenario(*faults, name='paper'):
 
 
 def _run(scenario, n, seed=0):
-    """Readings (NaN = no sample), stamps [ns] and label activity per tick."""
+    """Run n ticks: readings (NaN = no sample), stamps [ns] and label activity per tick."""
     emu = RigEmulator(scenario=scenario, seed=seed, sample_rate_hz=RATE)
     names = ('p_a', 'p_b', 'p_prv', 'q_a', 'q_b')
     out = {k: np.full(n, np.nan) for k in names}

@@ -7,15 +7,14 @@ with dP/dt = 0: the net inflow is zero, leaks included (model/leakage.py).
 import dataclasses
 import math
 
-import numpy as np
-import pytest
-from scipy.optimize import brentq
-
 from hydro_rig_sim.emulator import RigEmulator
 from hydro_rig_sim.faults import read_faults
 from hydro_rig_sim.model import RigParameters
 from hydro_rig_sim.scenarios import load_scenario, scenario_from_mapping
 from hydro_rig_sim.simulation import simulate
+import numpy as np
+import pytest
+from scipy.optimize import brentq
 
 P = RigParameters.defaults()
 P_S = 1.1e6

@@ -1,16 +1,15 @@
 """Scenario profiles, excitation segments, file limits and the built-in scenarios."""
 import math
 
-from hypothesis import given, settings, strategies as st
-import numpy as np
-import pytest
-
 from hydro_rig_sim.emulator import RigEmulator
 from hydro_rig_sim.model import RigParameters
 from hydro_rig_sim.scenarios import (BUILT_IN, Chirp, load_scenario, Multisine, Prbs, Profile,
                                      scenario_from_mapping, ScenarioError, Segments, Sine)
-from hydro_rig_sim.scenarios.profiles import LFSR_TAPS, lfsr_bits, MAX_POINTS, MAX_SEGMENTS
+from hydro_rig_sim.scenarios.profiles import lfsr_bits, LFSR_TAPS, MAX_POINTS, MAX_SEGMENTS
 from hydro_rig_sim.simulation import simulate
+from hypothesis import given, settings, strategies as st
+import numpy as np
+import pytest
 
 
 def _scenario(**profiles):
@@ -120,10 +119,12 @@ def test_values_beyond_the_range_are_clamped_with_a_warning():
         {'type': 'sine', 'duration': 1.0, 'amplitude': 1.5, 'frequency': 2.0}]})
     assert len(sc.warnings) == 1 and 'clamped' in sc.warnings[0]
     assert '\n' not in sc.warnings[0]
-    values = sc.bdcv_command(np.arange(0, 1.0, 1e-3))
+    t = np.arange(0, 1.0, 1e-3)
+    values = sc.bdcv_command(t)
     assert values.max() == 1.0 and values.min() == -1.0
-    inside = np.abs(1.5 * np.sin(2 * np.pi * 2.0 * np.arange(0, 1.0, 1e-3))) < 1.0
-    assert np.allclose(values[inside], 1.5 * np.sin(2 * np.pi * 2.0 * np.arange(0, 1, 1e-3))[inside])
+    free = 1.5 * np.sin(2 * np.pi * 2.0 * t)
+    inside = np.abs(free) < 1.0
+    assert np.allclose(values[inside], free[inside]) and inside.sum() < 0.6 * len(t)
 
 
 @pytest.mark.parametrize('profile, field', [

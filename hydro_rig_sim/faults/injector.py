@@ -14,9 +14,8 @@ from collections import deque
 import hashlib
 from typing import NamedTuple
 
-import numpy as np
-
 from hydro_rig_sim.faults.schema import Fault, MAX_DELAY_S, PLANT
+import numpy as np
 
 #: First spawn-key word of the fault streams (the sensor noise streams use other keys).
 FAULT_STREAM_KEY = 0x46415554
@@ -42,7 +41,7 @@ HEALTHY = PlantFaults()
 
 
 class FaultStatus(NamedTuple):
-    id: str
+    id: str  # noqa: A003 (the schema's field name)
     target: str
     kind: str
     active: bool
@@ -50,7 +49,7 @@ class FaultStatus(NamedTuple):
 
 
 def fault_stream(seed: int, fault_id: str) -> np.random.Generator:
-    """The fault's own PCG64 stream, derived from the run seed and its id."""
+    """Return the fault's own PCG64 stream, derived from the run seed and its id."""
     digest = hashlib.sha256(fault_id.encode()).digest()
     key = (FAULT_STREAM_KEY,) + tuple(int.from_bytes(digest[i:i + 4], 'little')
                                       for i in range(0, 16, 4))
@@ -94,7 +93,7 @@ class FaultInjector:
 
     # -- plant ------------------------------------------------------------------------------
     def plant(self, t: float) -> PlantFaults:
-        """Combined plant faults in force over the tick starting at t [s]."""
+        """Combine the plant faults in force over the tick starting at t [s]."""
         if not self.plant_faults:
             return HEALTHY
         leak, ext_a, ext_b, friction, supply, stuck = 0.0, 0.0, 0.0, 1.0, 1.0, False
@@ -203,7 +202,7 @@ class FaultInjector:
                      for f in self.faults)
 
     def labels_due(self, stamp_ns: int) -> bool:
-        """True at the first call, at every change of a level and every LABEL_PERIOD_NS."""
+        """Tell whether labels are due: first call, any level changed, or LABEL_PERIOD_NS on."""
         t = stamp_ns * 1e-9
         levels = tuple(f.active(t) for f in self.faults)
         due = levels != self._last_levels or stamp_ns >= self._next_label_ns
@@ -215,7 +214,7 @@ class FaultInjector:
 
 def label_statuses(statuses) -> tuple:
     """
-    The ``ground_truth/faults`` DiagnosticArray content as plain data.
+    Build the ``ground_truth/faults`` DiagnosticArray content as plain data.
 
     One dict per fault: name (the fault id), level (OK inactive, WARN active), message,
     hardware_id and values ((key, value) strings: target, kind, magnitude).
@@ -225,4 +224,3 @@ def label_statuses(statuses) -> tuple:
                   'values': (('target', s.target), ('kind', s.kind),
                              ('magnitude', repr(float(s.magnitude))))}
                  for s in statuses)
-

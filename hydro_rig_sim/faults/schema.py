@@ -65,7 +65,7 @@ _EPS = 1e-9
 class Fault:
     """One scheduled fault (SI); see the module docstring and ``KINDS``."""
 
-    id: str
+    id: str  # noqa: A003 (the schema's field name)
     target: str
     kind: str
     start: float
@@ -86,7 +86,7 @@ class Fault:
         return math.inf if self.duration is None else self.start + self.duration
 
     def active(self, t: float) -> bool:
-        """True while the fault acts at time t [s] (intermittent: only in its on-phases)."""
+        """Tell whether the fault acts at time t [s] (intermittent: in its on-phases only)."""
         if not self.start <= t + _EPS * max(1.0, abs(t)) < self.end:
             return False
         if self.profile == 'intermittent':
@@ -117,7 +117,7 @@ class Fault:
         return tau
 
     def current_magnitude(self, t: float) -> float:
-        """The kind's magnitude in force at t: 0 (or 1 for factors) while inactive."""
+        """Return the kind's magnitude in force at t: 0 (1 for factors) while inactive."""
         if self.magnitude is None:
             return 1.0 if self.active(t) else 0.0
         share = self.envelope(t)

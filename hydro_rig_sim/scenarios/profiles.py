@@ -144,7 +144,7 @@ def schroeder_phases(amplitudes) -> tuple:
     """Schroeder (1970) phases ``phi_k = -2 pi sum_{l<k} (k - l) p_l``, p = power shares."""
     power = np.asarray(amplitudes, dtype=float) ** 2
     shares = power / power.sum()
-    return tuple(float(-2.0 * math.pi * sum((k - l) * shares[l] for l in range(k)))
+    return tuple(float(-2.0 * math.pi * sum((k - j) * shares[j] for j in range(k)))
                  for k in range(len(shares)))
 
 

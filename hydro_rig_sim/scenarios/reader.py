@@ -25,7 +25,7 @@ _SEGMENT_FIELDS = {
 
 
 def number(value, where) -> float:
-    """A finite float, or ScenarioError naming ``where``."""
+    """Return value as a finite float, or raise ScenarioError naming ``where``."""
     if isinstance(value, bool):
         raise ScenarioError(f'{where}: must be a number (got {value!r})')
     try:
@@ -38,14 +38,14 @@ def number(value, where) -> float:
 
 
 def integer(value, where, low, high) -> int:
-    """An int in [low, high], or ScenarioError naming ``where``."""
+    """Return value as an int in [low, high], or raise ScenarioError naming ``where``."""
     if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
         raise ScenarioError(f'{where}: must be an integer in [{low}, {high}] (got {value!r})')
     return int(value)
 
 
 def read_profile(data, where: str, low: float, high: float, warnings: list):
-    """A Profile or Segments for one input with range [low, high]; warnings appended."""
+    """Read a Profile or Segments for one input of range [low, high]; append warnings."""
     if not isinstance(data, dict) or not ({'points', 'segments'} & set(data)):
         raise ScenarioError(f"{where}: must be a mapping with 'points: [[t, value], ...]' "
                             "and/or 'segments: [...]'")

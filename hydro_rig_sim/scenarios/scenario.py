@@ -15,14 +15,13 @@ import math
 import os
 from pathlib import Path
 
-import numpy as np
-
 from hydro_rig_sim.constants import BDCV_COMMAND_RANGE, PRV_SETPOINT_MIN
 from hydro_rig_sim.errors import ScenarioError
 from hydro_rig_sim.faults.schema import read_faults
 from hydro_rig_sim.model.rig import RigState
 from hydro_rig_sim.scenarios.reader import number, read_profile
 from hydro_rig_sim.yaml_files import parse_yaml
+import numpy as np
 
 BUILT_IN = ('paper', 'reversal', 'identification', 'reversal_cycles')
 #: Largest scenario file read [bytes] (10 000 points take about 0.2 MB).
@@ -43,7 +42,7 @@ class Scenario:
     warnings: tuple = ()   # one-line notes from reading it (values clamped)
 
     def initial_state(self, params) -> RigState:
-        """Initial state for these parameters: given fields, else x = L, 0, spool 1."""
+        """Return the initial state for these parameters: given fields, else x = L, 0, spool 1."""
         return RigState(**{'x': params.L, **self.initial})
 
     def commands(self, times: np.ndarray):
