@@ -127,6 +127,11 @@ class RigEmulator:
         """The configured faults (hydro_rig_sim.faults.Fault), from the scenario."""
         return self._faults.faults
 
+    @property
+    def active_faults(self) -> tuple:
+        """Ids of the faults active now (the /diagnostics fault hook)."""
+        return tuple(s.id for s in self.fault_status() if s.active)
+
     def fault_status(self) -> tuple:
         """Per configured fault at the current time: FaultStatus(id, target, kind, active, magnitude)."""
         return self._faults.status(self.t)

@@ -99,6 +99,7 @@ PISTON_TOPIC = "ground_truth/piston"
 PISTON_JOINT_NAME = "piston"
 COMMAND_TOPICS: Dict[str, str] = {"prv": "prv/command", "bdcv": "bdcv/command"}
 DIAGNOSTICS_TOPIC = "/diagnostics"
+FAULTS_TOPIC = "ground_truth/faults"
 CLOCK_TOPIC = "/clock"
 RESET_SERVICE = ("reset", "std_srvs/srv/Trigger")
 
