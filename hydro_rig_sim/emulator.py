@@ -30,7 +30,7 @@ class TickSample:
     fault_labels: tuple | None = None  # ground_truth/faults content when due this tick
 
     def stamp_of(self, name: str) -> int:
-        """Measurement stamp [ns] of sensor ``name``'s reading (the tick stamp by default)."""
+        """Return the measurement stamp [ns] of ``name``'s reading (default: the tick's)."""
         return self.stamp_ns if not self.stamps else self.stamps.get(name, self.stamp_ns)
 
 
@@ -124,20 +124,20 @@ class RigEmulator:
     # -- faults ---------------------------------------------------------------
     @property
     def faults(self) -> tuple:
-        """The configured faults (hydro_rig_sim.faults.Fault), from the scenario."""
+        """Return the configured faults of the scenario (hydro_rig_sim.faults.Fault)."""
         return self._faults.faults
 
     @property
     def active_faults(self) -> tuple:
-        """Ids of the faults active now (the /diagnostics fault hook)."""
+        """Return the ids of the faults active now (the /diagnostics fault hook)."""
         return tuple(s.id for s in self.fault_status() if s.active)
 
     def fault_status(self) -> tuple:
-        """Per configured fault at the current time: FaultStatus(id, target, kind, active, magnitude)."""
+        """Return per configured fault now: id, target, kind, active, magnitude (FaultStatus)."""
         return self._faults.status(self.t)
 
     def fault_labels(self) -> tuple:
-        """The ground_truth/faults DiagnosticArray content now, as plain data (label_statuses)."""
+        """Return the ground_truth/faults DiagnosticArray content now as plain data."""
         return label_statuses(self.fault_status())
 
     def _apply_plant_faults(self, t0, p_set, u_cmd):
