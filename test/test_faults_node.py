@@ -125,3 +125,27 @@ def test_node_and_offline_bag_give_the_same_fault_affected_samples(scenario_file
     assert active == ['leak', 'pa_spikes']
     emulator = [s for s in live['/diagnostics'][-1].status if s.name.endswith(': emulator')][0]
     assert emulator.level == b'\x01' and 'leak' in emulator.message
+
+
+def test_identification_scenario_runs_in_the_node():
+    from hydro_rig_sim.scenarios import load_scenario
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    executor = SingleThreadedExecutor(context=ctx)
+    node = HydroRigNode(context=ctx, cli_args=['--ros-args', '-p', 'scenario:=identification',
+                                               '-p', 'publish_clock:=true'])
+    try:
+        executor.add_node(node)
+        sc = load_scenario('identification')
+        seen = []
+        for k in range(200):
+            node.step(1)
+            seen.append(node.emulator.prv_setpoint)
+        expected = [sc.prv_setpoint.at(k * 1_000_000 * 1e-9) for k in range(200)]   # tick t0
+        assert seen == expected and len(set(seen)) > 100          # the chirp, tick by tick
+        assert node.tick_count == 200 and node.last_sample.truth['x'] == 0.0
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
