@@ -90,6 +90,8 @@ def cmd_simulate(args) -> int:
     if len(args.scenario) > 1 or args.sweep or args.seeds:
         raise ParameterError("several scenarios, --sweep and --seeds make a dataset: add --bag DIR")
     scenario = load_scenario(args.scenario[0])
+    for warning in scenario.warnings:
+        print(f"hydro_rig: warning: {warning}", file=sys.stderr)
     for path in (args.csv, args.plot):
         if path and not Path(path).resolve().parent.is_dir():
             raise ParameterError(f"{path}: folder does not exist")

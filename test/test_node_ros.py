@@ -128,7 +128,7 @@ def _publish_until(h, publisher, value, condition, what):
 def test_topic_names_types_qos_and_service(h):
     node = h.rig()
     expected_pubs = {"/" + t.name.lstrip("/"): t.type for t in TOPICS
-                     if t.direction == "pub" and t.name != "/clock"}
+                     if t.direction == "pub" and t.name != "/clock" and t.group != "faults"}
     expected_subs = {"/" + t.name: t.type for t in TOPICS if t.direction == "sub"}
 
     def graph():

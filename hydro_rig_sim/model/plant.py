@@ -24,6 +24,7 @@ from numba import njit
 from hydro_rig_sim.model.bulk_modulus import bulk_modulus
 from hydro_rig_sim.model.chamber import physical_pressure, pressure_derivative
 from hydro_rig_sim.model.entrained_air import mixture_bulk_modulus
+from hydro_rig_sim.model.leakage import leakage_flow
 from hydro_rig_sim.model.pipe import flow_rate_derivative, flow_rate_stiffness
 from hydro_rig_sim.model.piston import acceleration, friction_stiffness, hydraulic_force
 from hydro_rig_sim.model.prv import (metering_conductance, metering_flow,
@@ -85,10 +86,18 @@ class Coefficients(NamedTuple):
     prv_bleed: float
     prv_dp_laminar: float
     prv_flow_force_factor: float
+    # Fault terms (hydro_rig_sim/faults), not RigParameters: healthy = 0, m^3/(s Pa).
+    leak_ab: float = 0.0      # internal leakage A -> B
+    leak_at: float = 0.0      # external leakage A -> tank
+    leak_bt: float = 0.0      # external leakage B -> tank
 
     @classmethod
     def from_parameters(cls, p) -> "Coefficients":
-        return cls(**{name: float(getattr(p, name)) for name in cls._fields})
+        return cls(**{name: float(getattr(p, name)) for name in cls._fields
+                      if name not in FAULT_TERMS})
+
+
+FAULT_TERMS = ("leak_ab", "leak_at", "leak_bt")
 
 
 @njit(cache=True)
@@ -150,8 +159,11 @@ def rhs(y, contact, p_set, u_cmd, c, dy):
     vol_b = (x + c.alpha) * c.B_B
     e_a = modulus(p_a, c)
     e_b = modulus(p_b, c)
-    dy[PA] = pressure_derivative(e_a, vol_a, y[QA] + c.B_A * v)
-    dy[PB] = pressure_derivative(e_b, vol_b, -(y[QB] + c.B_B * v))
+    q_ab = leakage_flow(c.leak_ab, p_a, p_b)
+    dy[PA] = pressure_derivative(e_a, vol_a, y[QA] + c.B_A * v - q_ab
+                                 - leakage_flow(c.leak_at, p_a, c.P_t))
+    dy[PB] = pressure_derivative(e_b, vol_b, -(y[QB] + c.B_B * v) + q_ab
+                                 - leakage_flow(c.leak_bt, p_b, c.P_t))
 
     # Piston, eqs. (5), (6); held at a cap it does not move.
     if contact == 0:

@@ -75,8 +75,8 @@ from .config import changed_sensors, NodeConfig
 from .messages import cdr_matches_rmw
 from .pacing import LagStats, quantile
 from .ticker import one_line, Ticker
-from .topics import (CLOCK_TOPIC, DIAGNOSTICS_TOPIC, msg_class, qos_profile, TOPICS,
-                     TOPICS_BY_NAME)
+from .topics import (CLOCK_TOPIC, DIAGNOSTICS_TOPIC, FAULTS_TOPIC, msg_class, qos_profile,
+                     TOPICS, TOPICS_BY_NAME)
 
 NODE_NAME = 'hydro_rig'
 _NS = 1_000_000_000
@@ -124,6 +124,8 @@ class HydroRigNode(Node):
         for spec in TOPICS:
             if spec.direction == 'pub' and spec.group in ('sensor', 'diagnostics'):
                 pubs[spec.name] = self._make_publisher(spec.name)
+        if self._emu.faults:            # fault labels only when the scenario has faults
+            pubs[FAULTS_TOPIC] = self._make_publisher(FAULTS_TOPIC)
         if cfg.publish_ground_truth:
             pubs = self._with_ground_truth(pubs)
         self._clock_pub = self._make_publisher(CLOCK_TOPIC) if cfg.publish_clock else None

@@ -21,8 +21,10 @@ from hydro_rig_sim.errors import ModelDivergedError
 from rosgraph_msgs.msg import Clock
 
 from .config import NodeConfig
-from .messages import clock_serialized, stamp_from_ns, tick_messages, tick_messages_serialized
+from .messages import (clock_serialized, fault_labels_message, stamp_from_ns, tick_messages,
+                       tick_messages_serialized)
 from .pacing import LagStats, Pacer, run_loop, set_timer_slack_ns
+from .topics import FAULTS_TOPIC
 
 #: GIL switch interval while the tick thread runs (the default 5 ms would let an
 #: executor callback delay a tick by up to 5 ms).
@@ -94,7 +96,11 @@ class Ticker:
         else:
             messages = tick_messages(sample, stamp, config.ambient_pressure,
                                      config.publish_ground_truth)
-        return k, stamp, sample, [(pubs[t], m) for t, m in messages]
+        out = [(pubs[t], m) for t, m in messages]
+        labels = getattr(sample, 'fault_labels', None)
+        if labels is not None and FAULTS_TOPIC in pubs:      # at every change and 1 Hz
+            out.append((pubs[FAULTS_TOPIC], fault_labels_message(labels, stamp)))
+        return k, stamp, sample, out
 
     def publish(self, pending) -> int:
         """Publish a built tick (/clock first); return its index."""
