@@ -9,7 +9,7 @@ from hydro_rig_sim.emulator import RigEmulator
 from hydro_rig_sim.model import Contact
 from hydro_rig_sim.ros.messages import (clock_serialized, ns_from_stamp, stamp_from_ns,
                                         tick_messages, tick_messages_serialized)
-from hydro_rig_sim.ros.topics import (SENSOR_NAMES, TOPICS, TOPICS_BY_NAME, msg_class,
+from hydro_rig_sim.ros.topics import (SAMPLE_HISTORY_DEPTH, SENSOR_NAMES, TOPICS, TOPICS_BY_NAME, msg_class,
                                       qos_profile, tick_topics)
 from hydro_rig_sim.scenarios import load_scenario
 from hydro_rig_sim.sensors import default_sensor_parameters
@@ -29,7 +29,8 @@ def test_topic_table_matches_the_contract():
         msg_class(t.type)   # importable
         assert t.name.startswith("/") == (t.name in ("/diagnostics", "/clock"))
         profile = qos_profile(t.qos)
-        assert profile.depth == 10
+        sample = t.group in ("sensor", "ground_truth", "clock")
+        assert profile.depth == (SAMPLE_HISTORY_DEPTH if sample else 10), t.name
         expected = "best_effort" if t.direction == "sub" else "reliable"
         assert t.qos.reliability == expected and profile.reliability.name.lower() == expected
     assert {t.name for t in TOPICS if t.direction == "sub"} == {"prv/command", "bdcv/command"}

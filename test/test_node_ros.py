@@ -29,7 +29,7 @@ from hydro_rig_sim.errors import ParameterError
 from hydro_rig_sim.model import RigParameters
 from hydro_rig_sim.ros.messages import ns_from_stamp
 from hydro_rig_sim.ros.node import HydroRigNode
-from hydro_rig_sim.ros.topics import TOPICS
+from hydro_rig_sim.ros.topics import SAMPLE_HISTORY_DEPTH, TOPICS, TOPICS_BY_NAME
 
 AMBIENT = 101325.0
 PERIOD = 1_000_000
@@ -149,7 +149,10 @@ def test_topic_names_types_qos_and_service(h):
         assert info.qos_profile.reliability == ReliabilityPolicy.RELIABLE
     for pub in node.publishers:     # depth is not visible in the graph: ask the publishers
         if pub.topic_name != "/parameter_events":
-            assert pub.qos_profile.depth == 10, pub.topic_name
+            name = pub.topic_name
+            topic = TOPICS_BY_NAME.get(name) or TOPICS_BY_NAME[name.lstrip("/")]
+            sample = topic.group in ("sensor", "ground_truth", "clock")
+            assert pub.qos_profile.depth == (SAMPLE_HISTORY_DEPTH if sample else 10), pub.topic_name
             assert pub.qos_profile.reliability == ReliabilityPolicy.RELIABLE
     for info in h.probe.get_subscriptions_info_by_topic("/prv/command"):
         assert info.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
@@ -394,7 +397,8 @@ def test_parameters_declared_with_descriptors(h):
         assert node.get_parameter(f"plant.{name}").value == getattr(RigParameters.defaults(), name)
     assert node.describe_parameter("plant.m").read_only
     assert not node.describe_parameter("plant.tau_prv").read_only
-    assert node.describe_parameter("plant.m").floating_point_range[0].from_value == 0.0
+    assert (node.describe_parameter("plant.m").floating_point_range[0].from_value
+            == RigParameters.ranges()["m"][0])
     d = node.describe_parameter("sensors.p_a.decimation")
     assert d.integer_range[0].from_value == 1 and not d.read_only
     for name in ("sample_rate_hz", "ambient_pressure", "seed", "publish_ground_truth",
@@ -456,7 +460,7 @@ def test_decimated_sensor_publishes_only_when_due(h):
 
 
 @pytest.mark.parametrize("param, message", [
-    ("plant.m:=-1.0", "plant.m: must be > 0"),
+    ("plant.m:=-1.0", "plant.m: must be within"),
     ("plant.m:=abc", "plant.m: must be of type double"),
     ("plant.mass:=1.0", "plant.mass: unknown parameter"),
     ("sensors.q_a.decimation:=0", "sensors.q_a.decimation:"),
@@ -471,7 +475,7 @@ def test_decimated_sensor_publishes_only_when_due(h):
     ("qos_overrides./sensors/pa.publisher.depth:=5", "qos_overrides./sensors/pa.publisher.depth"),
     ("qos_overrides./sensors/p_a.publisher.reliability:=bogus",
      "qos_overrides./sensors/p_a.publisher.reliability: must be one of"),
-    ("plant.m:=1e-300", "plant.m: 1e-300 refused"),
+    ("plant.m:=1e-300", "plant.m: must be within"),
 ])
 def test_bad_start_up_parameter_raises_one_line_error(h, param, message):
     with pytest.raises(ParameterError) as info:
@@ -518,16 +522,15 @@ def test_a_dying_tick_loop_is_reported(h, monkeypatch):
 
 
 def test_recording_parameter_file_deepens_every_sample_publisher(h):
-    """config/recording.yaml: standard qos_overrides give every sample topic depth 1000."""
+    """config/recording.yaml: standard qos_overrides give every sample topic depth 5000."""
     path = Path(__file__).resolve().parents[1] / "config" / "recording.yaml"
     node = HydroRigNode(context=h.ctx, cli_args=["--ros-args", "--params-file", str(path)])
     h.nodes.append(node)
-    samples = [t for t in TOPICS if t.direction == "pub" and t.name.split("/")[0]
-               in ("sensors", "ground_truth")]
+    samples = [t for t in TOPICS if t.direction == "pub" and t.group in ("sensor", "ground_truth")]
     assert len(samples) == 11
     for topic in samples:
         qos = node.publisher(topic.name).qos_profile      # discovery does not carry the depth
-        assert qos.depth == 1000 and qos.reliability == ReliabilityPolicy.RELIABLE, topic.name
+        assert qos.depth == 5000 and qos.reliability == ReliabilityPolicy.RELIABLE, topic.name
 
 
 def test_lowering_p_prv_max_live_re_clamps_the_setpoint_in_force(h):

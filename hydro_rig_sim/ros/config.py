@@ -16,7 +16,7 @@ from typing import Any, Dict, Mapping, Optional, Tuple
 
 from hydro_rig_sim.errors import ParameterError
 from hydro_rig_sim.model import RigParameters
-from hydro_rig_sim.sensors import SensorParameters
+from hydro_rig_sim.sensors import default_sensor_parameters, SensorParameters
 
 from . import params as P
 from .topics import SENSOR_NAMES
@@ -111,7 +111,8 @@ def _check_alone(spec_: P.ParamSpec, value: Any) -> None:
         if spec_.group == 'plant':
             P.rig_parameters({spec_.name: value})
         elif spec_.group == 'sensor':
-            P.sensor_parameters(spec_.sensor, {spec_.field: value})
+            P.sensor_parameters(spec_.sensor, {spec_.field: value},
+                                base=default_sensor_parameters()[spec_.sensor])
     except (ArithmeticError, ValueError, TypeError) as exc:
         text = _one_line(exc)
         if isinstance(exc, ParameterError) and text.startswith(spec_.name + ':'):
