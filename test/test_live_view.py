@@ -355,3 +355,32 @@ def test_any_start_failure_text_maps_to_one_line_naming_a_parameter(text):
     err = lv.start_error('h', 1, RuntimeError(text))
     assert isinstance(err, lv.LiveViewError)
     assert str(err).startswith('foxglove.') and '\n' not in str(err)
+
+
+def _mosaic_leaves(node):
+    if isinstance(node, str):
+        return [node]
+    assert node['direction'] in ('row', 'column')
+    return _mosaic_leaves(node['first']) + _mosaic_leaves(node['second'])
+
+
+def test_layout_plots_the_paper_signals_from_advertised_fields():
+    """config/foxglove_layout.json: four plots, each path a field the live view sends."""
+    layout = json.loads(Path(__file__).parents[1].joinpath(
+        'config', 'foxglove_layout.json').read_text())
+    panels = layout['configById']
+    assert sorted(_mosaic_leaves(layout['layout'])) == sorted(panels)
+    assert len(panels) == 4 and all(key.startswith('Plot!') for key in panels)
+    advertised = dict(sample_channels().values())     # '/sensors/p_a' -> its message type
+    plotted = []
+    for panel in panels.values():
+        for series in panel['paths']:
+            topic, _, path = series['value'].partition('.')
+            field = path.split('[')[0]
+            cls = MSG_CLASSES[advertised[topic]]
+            assert field in cls.get_fields_and_field_types(), series['value']
+            plotted.append(series['value'])
+    # Figs. 3, 4 and 6 of the paper, and the piston position.
+    assert plotted == ['/sensors/p_a.fluid_pressure', '/sensors/p_b.fluid_pressure',
+                       '/sensors/q_a.data', '/sensors/q_b.data',
+                       '/sensors/p_prv.fluid_pressure', '/ground_truth/piston.position[0]']
