@@ -25,6 +25,10 @@
       initial_command: 1.0  # BDCV spool command at start/reset without a scenario [-] (+1: supply->A, B->tank; -1: reversed; 0: closed)
     realtime_priority: 0  # SCHED_FIFO priority of the tick thread (1..99; needs CAP_SYS_NICE or an rtprio limit, else a warning and normal scheduling); 0 = normal scheduling. Ignored when real_time_factor is 0 [-]
     status_period: 0.0  # period of the one-line status log (sim time, x, P_A, P_B [bar gauge], contact, real-time factor) [s]; 0 = off
+    foxglove:
+      port: 0  # TCP port of the Foxglove WebSocket live view (ros/live_view.py); 0 = off [-]
+      host: '127.0.0.1'  # address the Foxglove live view binds; it has no authentication, so any other value than 127.0.0.1 logs a warning [host name or IP address]
+      rate_hz: 100.0  # rate of the Foxglove live view per topic: every n-th tick, n = round(sample_rate_hz / rate_hz); live-changeable [Hz]
     plant:
       m: 20.0  # lumped mass of piston and load [kg]; paper symbol m; source: Table I; read-only at run time
       L: 0.2  # stroke length of the cylinder [m]; paper symbol L; source: Table I; read-only at run time

@@ -159,10 +159,16 @@ def fake_sample(p_a, q_a, x):
                            variances=dict.fromkeys(SENSOR_NAMES, 9.0), truth=values)
 
 
-def sample_channels(prefix=''):
-    """Return the live view's channel map for every sample topic (optional namespace)."""
-    from hydro_rig_sim.ros.topics import tick_topics
-    return {t.name: (f'{prefix}/{t.name}', t.type) for t in tick_topics(ground_truth=True)}
+def sample_channels():
+    """Return the live view's channel map for every sample topic in the root namespace."""
+    return lv.sample_channels(lambda name: '/' + name)
+
+
+def live_view(**kwargs):
+    """Start a live view of every sample topic: 1 kHz in, loopback, a free port by default."""
+    args = {'sample_rate_hz': 1000.0, 'rate_hz': 100.0, 'host': '127.0.0.1', 'port': 0}
+    args.update(kwargs)
+    return lv.LiveView(sample_channels(), **args)
 
 
 class Feed:
@@ -190,7 +196,7 @@ class Feed:
 @pytest.fixture
 def view():
     """Return a live view of every sample topic on a free loopback port, 1 kHz, 100 Hz out."""
-    v = lv.LiveView(sample_channels(), sample_rate_hz=1000.0, rate_hz=100.0, port=0)
+    v = live_view()
     yield v
     v.close()
 
@@ -314,7 +320,7 @@ def test_port_in_use_is_a_one_line_error_naming_foxglove_port():
         busy.listen()
         port = busy.getsockname()[1]
         with pytest.raises(lv.LiveViewError) as err:
-            lv.LiveView(sample_channels(), sample_rate_hz=1000.0, port=port)
+            live_view(port=port)
     text = str(err.value)
     assert text.startswith(f'foxglove.port: {port} is already in use') and '\n' not in text
 
@@ -322,14 +328,14 @@ def test_port_in_use_is_a_one_line_error_naming_foxglove_port():
 @pytest.mark.parametrize('host', ['no such host', 'nonexistent.invalid', '999.1.2.3', ' '])
 def test_bad_host_is_a_one_line_error_naming_foxglove_host(host):
     with pytest.raises(lv.LiveViewError) as err:
-        lv.LiveView(sample_channels(), sample_rate_hz=1000.0, host=host, port=0)
+        live_view(host=host)
     assert str(err.value).startswith('foxglove.host: ') and '\n' not in str(err.value)
 
 
 @pytest.mark.parametrize('port', [-1, 65536, 1.5, True, '8765'])
 def test_bad_port_is_refused_before_binding(port):
     with pytest.raises(lv.LiveViewError, match=r'^foxglove\.port: must be an integer'):
-        lv.LiveView(sample_channels(), sample_rate_hz=1000.0, port=port)
+        live_view(port=port)
 
 
 @settings(max_examples=300, deadline=None)

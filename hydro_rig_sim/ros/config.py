@@ -51,6 +51,9 @@ class NodeConfig:
     bdcv_initial_command = property(lambda self: float(self.values['bdcv.initial_command']))
     realtime_priority = property(lambda self: int(self.values['realtime_priority']))
     status_period = property(lambda self: float(self.values['status_period']))  # live
+    foxglove_port = property(lambda self: int(self.values['foxglove.port']))
+    foxglove_host = property(lambda self: str(self.values['foxglove.host']))
+    foxglove_rate_hz = property(lambda self: float(self.values['foxglove.rate_hz']))  # live
 
     @property
     def status_period_ns(self) -> int:

@@ -25,7 +25,7 @@ import collections
 import errno
 import math
 import threading
-from typing import Mapping, Sequence, Tuple
+from typing import Callable, Dict, Mapping, Optional, Sequence, Tuple
 
 import foxglove
 from foxglove import Channel, Context, Schema
@@ -34,10 +34,9 @@ from foxglove.websocket import Capability
 from hydro_rig_sim.bags.storage import message_definition
 from hydro_rig_sim.errors import ParameterError
 
-#: The address the server binds unless told otherwise (loopback: no authentication).
-DEFAULT_HOST = '127.0.0.1'
-#: Default decimated rate of the live view [Hz].
-DEFAULT_RATE_HZ = 100.0
+from .config import NodeConfig, spec
+from .topics import tick_topics
+
 #: Feeder wake-up period [s]: the plots lag the node by at most this much.
 FEED_PERIOD_S = 0.01
 #: Decimated ticks the hand-off queue holds before it drops the oldest.
@@ -87,6 +86,32 @@ def no_authentication_warning(host: str, port: int) -> str:
             f"anyone who can reach {host}:{port} can read the rig's samples")
 
 
+def sample_channels(resolve: Callable[[str], str]) -> Dict[str, Tuple[str, str]]:
+    """Return the channel map of every sample topic, names resolved with ``resolve``."""
+    return {t.name: (resolve(t.name), t.type) for t in tick_topics(ground_truth=True)}
+
+
+def start_live_view(node, config: NodeConfig) -> Optional['LiveView']:
+    """
+    Start the live view of ``node`` as ``config`` asks (None when foxglove.port is 0).
+
+    ``node`` is the rclpy node (its namespace resolves the topic names; its logger gets the
+    no-authentication warning and the address).  Raises LiveViewError if it cannot serve.
+    """
+    if config.foxglove_port == 0:
+        return None
+    host, port = config.foxglove_host, config.foxglove_port
+    log = node.get_logger()
+    if host != spec('foxglove.host').default:
+        log.warning(no_authentication_warning(host, port))
+    view = LiveView(sample_channels(node.resolve_topic_name),
+                    sample_rate_hz=config.sample_rate_hz, rate_hz=config.foxglove_rate_hz,
+                    host=host, port=port, name=node.get_fully_qualified_name())
+    log.info(f'Foxglove live view: ws://{host}:{view.port} ({len(view.topics())} topics at '
+             f'{view.rate_hz:g} Hz, subprotocol {SUBPROTOCOL})')
+    return view
+
+
 class LiveView:
     """
     A Foxglove WebSocket server advertising the rig's sample topics.
@@ -98,8 +123,7 @@ class LiveView:
     """
 
     def __init__(self, channels: Mapping[str, Tuple[str, str]], *, sample_rate_hz: float,
-                 rate_hz: float = DEFAULT_RATE_HZ, host: str = DEFAULT_HOST, port: int = 0,
-                 name: str = 'hydro_rig'):
+                 rate_hz: float, host: str, port: int, name: str = 'hydro_rig'):
         """Start the server and the feeder; raise LiveViewError if it cannot serve."""
         if not isinstance(host, str) or not host.strip():
             raise LiveViewError(f'foxglove.host: must be a host name or address (got {host!r})')

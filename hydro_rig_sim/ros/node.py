@@ -73,6 +73,7 @@ from . import diagnostics as D
 from . import param_binding
 from .commands import command_inputs
 from .config import changed_sensors, NodeConfig
+from .live_view import start_live_view
 from .messages import cdr_matches_rmw
 from .pacing import LagStats, quantile
 from .ticker import one_line, Ticker
@@ -134,6 +135,7 @@ class HydroRigNode(Node):
                               self._fast_cdr, lambda: self.get_clock().now().nanoseconds,
                               self.get_logger(), self._housekeeping, self._on_anchor,
                               self.context.ok)
+        self._live_view = self._ticker.live_view = start_live_view(self, cfg)
         # Commands (best effort: matches reliable and best-effort publishers).
         self._inputs = command_inputs(self._emu, self.lock, self.get_logger().warning)
         self._subs = [
@@ -255,6 +257,8 @@ class HydroRigNode(Node):
                     self._emu.sensors.set_parameters(sensor, sp)
                 return SetParametersResult(successful=False, reason=one_line(exc))
             self._live = (new, pubs)
+        if self._live_view is not None and new.foxglove_rate_hz != config.foxglove_rate_hz:
+            self._live_view.set_rate(new.foxglove_rate_hz)
         return SetParametersResult(successful=True)
 
     def _on_reset(self, request, response):
@@ -286,6 +290,8 @@ class HydroRigNode(Node):
         """Stop the tick thread, then destroy the node."""
         if hasattr(self, '_ticker'):
             self._ticker.stop()
+        if getattr(self, '_live_view', None) is not None:
+            self._live_view.close()
         return super().destroy_node()
 
     # ---------------------------------------------------------- housekeeping

@@ -56,7 +56,7 @@ def coerce(spec_: P.ParamSpec, value: Any) -> Any:
 def unknown_reason(name: str, known: List[str]) -> str:
     """Explain an unknown parameter name, with the known names of its group or a guess."""
     group = name.split('.')[0] + '.' if '.' in name else ''
-    if group in (P.PLANT_PREFIX, P.SENSOR_PREFIX, 'prv.', 'bdcv.'):
+    if group in (P.PLANT_PREFIX, P.SENSOR_PREFIX, 'prv.', 'bdcv.', 'foxglove.'):
         members = sorted(n[len(group):] for n in known if n.startswith(group))
         return f'{name}: unknown parameter (known {group}*: {", ".join(members)})'
     guess = difflib.get_close_matches(name, known, n=1)

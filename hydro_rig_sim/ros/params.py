@@ -97,6 +97,17 @@ def _node_specs() -> List[ParamSpec]:
                   "period of the one-line status log (sim time, x, P_A, P_B [bar gauge], "
                   "contact, real-time factor) [s]; 0 = off", False, "node",
                   range=(0.0, 3600.0)),
+        ParamSpec("foxglove.port", 0,
+                  "TCP port of the Foxglove WebSocket live view (ros/live_view.py); 0 = off [-]",
+                  True, "node", range=(0, 65535)),
+        ParamSpec("foxglove.host", "127.0.0.1",
+                  "address the Foxglove live view binds; it has no authentication, so any "
+                  "other value than 127.0.0.1 logs a warning [host name or IP address]",
+                  True, "node"),
+        ParamSpec("foxglove.rate_hz", 100.0,
+                  "rate of the Foxglove live view per topic: every n-th tick, "
+                  "n = round(sample_rate_hz / rate_hz); live-changeable [Hz]", False, "node",
+                  range=(0.1, 100000.0)),
     ]
 
 

@@ -56,6 +56,7 @@ class Ticker:
         self.error: Optional[BaseException] = None
         self.on_fatal: Optional[Callable[[BaseException], None]] = None
         self.scheduling = 'normal'
+        self.live_view = None     # a live_view.LiveView fed from publish(), or None
         self._stop = threading.Event()
         self._thread: Optional[threading.Thread] = None
 
@@ -94,11 +95,16 @@ class Ticker:
         else:
             messages = tick_messages(sample, stamp, config.ambient_pressure,
                                      config.publish_ground_truth)
-        return k, stamp, sample, [(pubs[t], m) for t, m in messages]
+        view, live = self.live_view, None
+        if view is not None and view.wants(k):   # the live view's decimated ticks, as CDR
+            live = (view, messages if self._fast_cdr or sample is None else
+                    tick_messages_serialized(sample, stamp, config.ambient_pressure,
+                                             config.publish_ground_truth))
+        return k, stamp, sample, [(pubs[t], m) for t, m in messages], live
 
     def publish(self, pending) -> int:
         """Publish a built tick (/clock first); return its index."""
-        k, stamp, sample, messages = pending
+        k, stamp, sample, messages, live = pending
         if self._clock_pub is not None:
             if self._fast_cdr:
                 self._clock_pub.publish(clock_serialized(stamp))
@@ -106,6 +112,8 @@ class Ticker:
                 self._clock_pub.publish(Clock(clock=stamp_from_ns(stamp)))
         for pub, msg in messages:
             pub.publish(msg)
+        if live is not None:
+            live[0].offer(stamp, live[1])   # a deque append: never waits for a client
         self.k = k
         if sample is not None:
             self.last_sample = sample
