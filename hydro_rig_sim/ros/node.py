@@ -10,6 +10,7 @@ Module layout of the ROS shell (hydro_rig_sim/ros/)
                     (public rclpy API only)
   pacing.py         absolute-deadline loop and LagStats (no ROS; clock/sleep injectable)
   diagnostics.py    one pure builder DiagnosticsSnapshot -> DiagnosticStatus list
+  live_view.py      optional Foxglove WebSocket live view (foxglove.port; no rclpy)
   node.py           this file: the node class wiring them, and main()
 
 Interface (names relative to the node namespace, see topics.py):
