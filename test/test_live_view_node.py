@@ -21,6 +21,7 @@ from hydro_rig_sim.constants import ATMOSPHERIC_PRESSURE
 from hydro_rig_sim.errors import ParameterError
 from hydro_rig_sim.ros.node import HydroRigNode
 from hydro_rig_sim.ros.topics import tick_topics
+from hypothesis import given, HealthCheck, settings, strategies as st
 import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
@@ -136,6 +137,11 @@ def test_node_serves_the_cdr_it_publishes_decimated_with_sim_time(rig):
         for _, msg in client.decoded(p_a, 'sensor_msgs/msg/FluidPressure'):
             assert abs(msg.fluid_pressure - ATMOSPHERIC_PRESSURE) < 6 * sigma
             assert msg.variance == pytest.approx(sigma ** 2) and msg.header.frame_id == 'p_a'
+        # /diagnostics reports the live view: where, how fast, nothing dropped.
+        status = rig.node.diagnostics_snapshot().extra['foxglove_live_view']
+        ticks = rig.node.tick_count // 10
+        assert status.startswith(f'ws://127.0.0.1:{rig.port}, 100 Hz, {ticks} ticks offered, '
+                                 f'0 dropped'), status
     finally:
         client.close()
 
@@ -164,6 +170,33 @@ def test_rate_changes_live_and_out_of_range_is_refused(rig):
         assert [(t - rig.node.stamp_ns(start)) // period for t in after] == [50, 100, 150, 200]
     finally:
         client.close()
+
+
+@pytest.fixture(scope='module')
+def module_rig():
+    """Return one Rig for the property test (a node per example would take minutes)."""
+    r = Rig()
+    yield r
+    r.close()
+
+
+@settings(max_examples=150, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(rate=st.one_of(st.floats(allow_nan=True, allow_infinity=True),
+                      st.floats(0.05, 2e5), st.integers(-10, 10**6)))
+def test_any_live_rate_is_applied_exactly_or_refused(module_rig, rate):
+    node = module_rig.node
+    before = node.config.foxglove_rate_hz
+    result = node.set_parameters([Parameter('foxglove.rate_hz', value=rate)])[0]
+    accepted = (isinstance(rate, float) and 0.1 <= rate <= 1e5)   # declared type and range
+    assert result.successful == accepted, (rate, result.reason)
+    if accepted:
+        assert node.config.foxglove_rate_hz == rate
+        assert node.diagnostics_snapshot().extra['foxglove_live_view'].split(', ')[1] == (
+            f'{1000.0 / max(1, round(1000.0 / rate)):g} Hz')
+    else:
+        assert node.config.foxglove_rate_hz == before
+    node.step(10)   # the tick path runs with whatever is in force
 
 
 def test_port_in_use_and_bad_host_are_parameter_errors_naming_them():

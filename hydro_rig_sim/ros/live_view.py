@@ -129,7 +129,7 @@ class LiveView:
             raise LiveViewError(f'foxglove.host: must be a host name or address (got {host!r})')
         if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
             raise LiveViewError(f'foxglove.port: must be an integer in [0, 65535] (got {port!r})')
-        self._sample_rate_hz = float(sample_rate_hz)
+        self._sample_rate_hz, self._host = float(sample_rate_hz), host
         self._every = decimation(self._sample_rate_hz, rate_hz)
         self._context = Context()
         try:
@@ -173,6 +173,12 @@ class LiveView:
     def set_rate(self, rate_hz: float) -> None:
         """Change the decimated rate live (one int assignment: atomic for the tick thread)."""
         self._every = decimation(self._sample_rate_hz, rate_hz)
+
+    def status(self) -> str:
+        """Return a one-line summary for /diagnostics (address, rate, counts since start)."""
+        return (f'ws://{self._host}:{self.port}, {self.rate_hz:g} Hz, {self.offered} ticks '
+                f'offered, {self.dropped} dropped, {self.sent} messages sent, '
+                f'{self.feed_errors} send errors')
 
     def topics(self) -> Sequence[str]:
         """Return the advertised topic names, in the order given."""

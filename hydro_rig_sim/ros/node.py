@@ -355,6 +355,8 @@ class HydroRigNode(Node):
         contact = Contact(s.truth['contact']).name if s is not None else 'unknown'
         extra = {'sim_time_s': f'{k * cfg.period_ns / _NS:.6f}', 'rmw': self._rmw,
                  'publish_encoding': 'preserialized CDR' if self._fast_cdr else 'message objects'}
+        if self._live_view is not None:
+            extra['foxglove_live_view'] = self._live_view.status()
         with self.lock:
             return D.emulator_snapshot(
                 self._emu, self.get_fully_qualified_name(), contact,
