@@ -18,7 +18,6 @@ A slow client is the SDK's business: it drops that client's oldest data messages
 No rclpy here: the node resolves the topic names and passes them in.
 """
 
-
 from __future__ import annotations
 
 import collections
@@ -45,7 +44,7 @@ QUEUE_BATCHES = 1000
 MAX_DECIMATION = 1e9
 #: Subprotocol the SDK's server speaks (clients must offer it).
 SUBPROTOCOL = 'foxglove.sdk.v1'
-_ENOENT_HINTS = ('lookup address', 'Name or service not known', 'nodename nor servname',
+_BAD_HOST_HINTS = ('lookup address', 'Name or service not known', 'nodename nor servname',
                  'invalid socket address', 'Cannot assign requested address')
 
 
@@ -74,7 +73,7 @@ def start_error(host: str, port: int, exc: BaseException) -> LiveViewError:
     text = ' '.join(str(exc).split()).replace('FoxgloveError: ', '') or type(exc).__name__
     if 'in use' in text or f'os error {errno.EADDRINUSE}' in text:
         return LiveViewError(f'foxglove.port: {port} is already in use on {host} ({text})')
-    if any(hint in text for hint in _ENOENT_HINTS):
+    if any(hint in text for hint in _BAD_HOST_HINTS):
         return LiveViewError(f'foxglove.host: {host!r} is not an address of this machine '
                              f'({text})')
     return LiveViewError(f'foxglove.host/foxglove.port: cannot serve on {host}:{port} ({text})')
