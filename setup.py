@@ -18,7 +18,7 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
-        ("share/" + package_name + "/config", sorted(glob("config/*.yaml"))),
+        ("share/" + package_name + "/config", sorted(glob("config/*.yaml") + glob("config/*.json"))),
     ],
     # Runtime dependencies are pinned in requirements.txt (ROS 2 comes from ros-jazzy-* wheels
     # there, from apt/rosdep on a ROS install), so none are declared here.

@@ -13,7 +13,7 @@
 /**:
   ros__parameters:
     sample_rate_hz: 1000.0  # tick / sample rate of the emulator and of every sensors/* and ground_truth/* topic [Hz]; 1e9/sample_rate_hz must be a whole number of ns
-    ambient_pressure: 101325.0  # ambient (atmospheric) pressure added to the core's gauge pressures on FluidPressure topics, which are absolute [Pa]
+    ambient_pressure: 101325.0  # ambient (atmospheric) pressure added to the core's gauge pressures on FluidPressure topics, which are absolute [Pa]; 3e4..1.2e5 (Everest summit ~3.4e4, a pressurised lab ~1.1e5)
     seed: 0  # seed of the sensor noise generators (same seed, same noise) [-]
     publish_ground_truth: true  # publish ground_truth/* (true plant state) besides sensors/* [bool]
     publish_clock: false  # publish /clock: simulation time starting at 0, stamps in simulation time, paced by real_time_factor; false = wall-clock pacing, stamps = node clock at start + k/sample_rate_hz [bool]
@@ -24,7 +24,11 @@
     bdcv:
       initial_command: 1.0  # BDCV spool command at start/reset without a scenario [-] (+1: supply->A, B->tank; -1: reversed; 0: closed)
     realtime_priority: 0  # SCHED_FIFO priority of the tick thread (1..99; needs CAP_SYS_NICE or an rtprio limit, else a warning and normal scheduling); 0 = normal scheduling. Ignored when real_time_factor is 0 [-]
-    status_period: 0.0  # period of the one-line status log (sim time, x, P_A, P_B [bar gauge], contact, real-time factor) [s]; 0 = off
+    status_period: 0.0  # period of the one-line status log (sim time, x, P_A, P_B [bar gauge], contact, real-time factor) [s]; 0 = off, else 0.01..3600 (at most 100 lines/s: a log flood into an undrained stderr pipe freezes the process)
+    foxglove:
+      port: 0  # TCP port of the Foxglove WebSocket live view (ros/live_view.py); 0 = off [-]
+      host: '127.0.0.1'  # address the Foxglove live view binds; it has no authentication, so any other value than 127.0.0.1 logs a warning [host name or IP address]
+      rate_hz: 100.0  # rate of the Foxglove live view per topic: every n-th tick, n = round(sample_rate_hz / rate_hz); live-changeable [Hz]
     plant:
       m: 20.0  # lumped mass of piston and load [kg]; paper symbol m; source: Table I; read-only at run time
       L: 0.2  # stroke length of the cylinder [m]; paper symbol L; source: Table I; read-only at run time
@@ -72,42 +76,42 @@
       prv_flow_force_factor: 0.1  # steady flow force on the spool relative to a sharp edge's 2 C_q w cos(69 deg) dp x (< 1: flow-force compensated spool) [-]; source: Merritt (1967) sec. 5.4 (sharp edge = 1); compensation: assumed; read-only at run time
     sensors:
       p_a:
-        decimation: 1  # sensor p_a: a sample is output when tick_index % decimation == 0; integer >= 1 [ticks]; live-changeable
-        noise_sigma: 15250.0  # sensor p_a: standard deviation of the additive white Gaussian noise; >= 0 [Pa, gauge]; live-changeable
+        decimation: 1  # sensor p_a: a sample is output when tick_index % decimation == 0 [ticks]; live-changeable
+        noise_sigma: 15250.0  # sensor p_a: standard deviation of the additive white Gaussian noise [Pa, gauge]; live-changeable
         bias: 0.0  # sensor p_a: constant offset added to every sample [Pa, gauge]; live-changeable
-        quantization: 93.07861328125  # sensor p_a: ADC step; output is rounded to the nearest multiple (0 = off); >= 0 [Pa, gauge]; live-changeable
-        range_min: -100000.0  # sensor p_a: lower saturation limit (-inf = none) [Pa, gauge]; live-changeable
-        range_max: 6000000.0  # sensor p_a: upper saturation limit (inf = none); > range_min [Pa, gauge]; live-changeable
-        bandwidth_hz: 233.1327683773732  # sensor p_a: -3 dB corner of the first-order low-pass (inf = no filter); > 0 [Hz]; live-changeable
+        quantization: 93.07861328125  # sensor p_a: ADC step; output is rounded to the nearest multiple (0 = off) [Pa, gauge]; live-changeable
+        range_min: -100000.0  # sensor p_a: lower saturation limit of the measuring range [Pa, gauge]; live-changeable
+        range_max: 6000000.0  # sensor p_a: upper saturation limit of the measuring range [Pa, gauge]; live-changeable
+        bandwidth_hz: 233.1327683773732  # sensor p_a: -3 dB corner of the first-order low-pass [Hz]; live-changeable
       p_b:
-        decimation: 1  # sensor p_b: a sample is output when tick_index % decimation == 0; integer >= 1 [ticks]; live-changeable
-        noise_sigma: 15250.0  # sensor p_b: standard deviation of the additive white Gaussian noise; >= 0 [Pa, gauge]; live-changeable
+        decimation: 1  # sensor p_b: a sample is output when tick_index % decimation == 0 [ticks]; live-changeable
+        noise_sigma: 15250.0  # sensor p_b: standard deviation of the additive white Gaussian noise [Pa, gauge]; live-changeable
         bias: 0.0  # sensor p_b: constant offset added to every sample [Pa, gauge]; live-changeable
-        quantization: 93.07861328125  # sensor p_b: ADC step; output is rounded to the nearest multiple (0 = off); >= 0 [Pa, gauge]; live-changeable
-        range_min: -100000.0  # sensor p_b: lower saturation limit (-inf = none) [Pa, gauge]; live-changeable
-        range_max: 6000000.0  # sensor p_b: upper saturation limit (inf = none); > range_min [Pa, gauge]; live-changeable
-        bandwidth_hz: 233.1327683773732  # sensor p_b: -3 dB corner of the first-order low-pass (inf = no filter); > 0 [Hz]; live-changeable
+        quantization: 93.07861328125  # sensor p_b: ADC step; output is rounded to the nearest multiple (0 = off) [Pa, gauge]; live-changeable
+        range_min: -100000.0  # sensor p_b: lower saturation limit of the measuring range [Pa, gauge]; live-changeable
+        range_max: 6000000.0  # sensor p_b: upper saturation limit of the measuring range [Pa, gauge]; live-changeable
+        bandwidth_hz: 233.1327683773732  # sensor p_b: -3 dB corner of the first-order low-pass [Hz]; live-changeable
       p_prv:
-        decimation: 1  # sensor p_prv: a sample is output when tick_index % decimation == 0; integer >= 1 [ticks]; live-changeable
-        noise_sigma: 15250.0  # sensor p_prv: standard deviation of the additive white Gaussian noise; >= 0 [Pa, gauge]; live-changeable
+        decimation: 1  # sensor p_prv: a sample is output when tick_index % decimation == 0 [ticks]; live-changeable
+        noise_sigma: 15250.0  # sensor p_prv: standard deviation of the additive white Gaussian noise [Pa, gauge]; live-changeable
         bias: 0.0  # sensor p_prv: constant offset added to every sample [Pa, gauge]; live-changeable
-        quantization: 93.07861328125  # sensor p_prv: ADC step; output is rounded to the nearest multiple (0 = off); >= 0 [Pa, gauge]; live-changeable
-        range_min: -100000.0  # sensor p_prv: lower saturation limit (-inf = none) [Pa, gauge]; live-changeable
-        range_max: 6000000.0  # sensor p_prv: upper saturation limit (inf = none); > range_min [Pa, gauge]; live-changeable
-        bandwidth_hz: 233.1327683773732  # sensor p_prv: -3 dB corner of the first-order low-pass (inf = no filter); > 0 [Hz]; live-changeable
+        quantization: 93.07861328125  # sensor p_prv: ADC step; output is rounded to the nearest multiple (0 = off) [Pa, gauge]; live-changeable
+        range_min: -100000.0  # sensor p_prv: lower saturation limit of the measuring range [Pa, gauge]; live-changeable
+        range_max: 6000000.0  # sensor p_prv: upper saturation limit of the measuring range [Pa, gauge]; live-changeable
+        bandwidth_hz: 233.1327683773732  # sensor p_prv: -3 dB corner of the first-order low-pass [Hz]; live-changeable
       q_a:
-        decimation: 1  # sensor q_a: a sample is output when tick_index % decimation == 0; integer >= 1 [ticks]; live-changeable
-        noise_sigma: 5.0e-06  # sensor q_a: standard deviation of the additive white Gaussian noise; >= 0 [m^3/s]; live-changeable
+        decimation: 1  # sensor q_a: a sample is output when tick_index % decimation == 0 [ticks]; live-changeable
+        noise_sigma: 5.0e-06  # sensor q_a: standard deviation of the additive white Gaussian noise [m^3/s]; live-changeable
         bias: 0.0  # sensor q_a: constant offset added to every sample [m^3/s]; live-changeable
-        quantization: 3.0517578125e-08  # sensor q_a: ADC step; output is rounded to the nearest multiple (0 = off); >= 0 [m^3/s]; live-changeable
-        range_min: -0.001  # sensor q_a: lower saturation limit (-inf = none) [m^3/s]; live-changeable
-        range_max: 0.001  # sensor q_a: upper saturation limit (inf = none); > range_min [m^3/s]; live-changeable
-        bandwidth_hz: 50.0  # sensor q_a: -3 dB corner of the first-order low-pass (inf = no filter); > 0 [Hz]; live-changeable
+        quantization: 3.0517578125e-08  # sensor q_a: ADC step; output is rounded to the nearest multiple (0 = off) [m^3/s]; live-changeable
+        range_min: -0.001  # sensor q_a: lower saturation limit of the measuring range [m^3/s]; live-changeable
+        range_max: 0.001  # sensor q_a: upper saturation limit of the measuring range [m^3/s]; live-changeable
+        bandwidth_hz: 50.0  # sensor q_a: -3 dB corner of the first-order low-pass [Hz]; live-changeable
       q_b:
-        decimation: 1  # sensor q_b: a sample is output when tick_index % decimation == 0; integer >= 1 [ticks]; live-changeable
-        noise_sigma: 5.0e-06  # sensor q_b: standard deviation of the additive white Gaussian noise; >= 0 [m^3/s]; live-changeable
+        decimation: 1  # sensor q_b: a sample is output when tick_index % decimation == 0 [ticks]; live-changeable
+        noise_sigma: 5.0e-06  # sensor q_b: standard deviation of the additive white Gaussian noise [m^3/s]; live-changeable
         bias: 0.0  # sensor q_b: constant offset added to every sample [m^3/s]; live-changeable
-        quantization: 3.0517578125e-08  # sensor q_b: ADC step; output is rounded to the nearest multiple (0 = off); >= 0 [m^3/s]; live-changeable
-        range_min: -0.001  # sensor q_b: lower saturation limit (-inf = none) [m^3/s]; live-changeable
-        range_max: 0.001  # sensor q_b: upper saturation limit (inf = none); > range_min [m^3/s]; live-changeable
-        bandwidth_hz: 50.0  # sensor q_b: -3 dB corner of the first-order low-pass (inf = no filter); > 0 [Hz]; live-changeable
+        quantization: 3.0517578125e-08  # sensor q_b: ADC step; output is rounded to the nearest multiple (0 = off) [m^3/s]; live-changeable
+        range_min: -0.001  # sensor q_b: lower saturation limit of the measuring range [m^3/s]; live-changeable
+        range_max: 0.001  # sensor q_b: upper saturation limit of the measuring range [m^3/s]; live-changeable
+        bandwidth_hz: 50.0  # sensor q_b: -3 dB corner of the first-order low-pass [Hz]; live-changeable

@@ -10,6 +10,7 @@ Module layout of the ROS shell (hydro_rig_sim/ros/)
                     (public rclpy API only)
   pacing.py         absolute-deadline loop and LagStats (no ROS; clock/sleep injectable)
   diagnostics.py    one pure builder DiagnosticsSnapshot -> DiagnosticStatus list
+  live_view.py      optional Foxglove WebSocket live view (foxglove.port; no rclpy)
   node.py           this file: the node class wiring them, and main()
 
 Interface (names relative to the node namespace, see topics.py):
@@ -72,6 +73,7 @@ from . import diagnostics as D
 from . import param_binding
 from .commands import command_inputs
 from .config import changed_sensors, NodeConfig
+from .live_view import start_live_view
 from .messages import cdr_matches_rmw
 from .pacing import LagStats, quantile
 from .ticker import one_line, Ticker
@@ -135,6 +137,7 @@ class HydroRigNode(Node):
                               self._fast_cdr, lambda: self.get_clock().now().nanoseconds,
                               self.get_logger(), self._housekeeping, self._on_anchor,
                               self.context.ok)
+        self._live_view = self._ticker.live_view = start_live_view(self, cfg)
         # Commands (best effort: matches reliable and best-effort publishers).
         self._inputs = command_inputs(self._emu, self.lock, self.get_logger().warning)
         self._subs = [
@@ -256,6 +259,8 @@ class HydroRigNode(Node):
                     self._emu.sensors.set_parameters(sensor, sp)
                 return SetParametersResult(successful=False, reason=one_line(exc))
             self._live = (new, pubs)
+        if self._live_view is not None and new.foxglove_rate_hz != config.foxglove_rate_hz:
+            self._live_view.set_rate(new.foxglove_rate_hz)
         return SetParametersResult(successful=True)
 
     def _on_reset(self, request, response):
@@ -287,6 +292,8 @@ class HydroRigNode(Node):
         """Stop the tick thread, then destroy the node."""
         if hasattr(self, '_ticker'):
             self._ticker.stop()
+        if getattr(self, '_live_view', None) is not None:
+            self._live_view.close()
         return super().destroy_node()
 
     # ---------------------------------------------------------- housekeeping
@@ -349,6 +356,8 @@ class HydroRigNode(Node):
         contact = Contact(s.truth['contact']).name if s is not None else 'unknown'
         extra = {'sim_time_s': f'{k * cfg.period_ns / _NS:.6f}', 'rmw': self._rmw,
                  'publish_encoding': 'preserialized CDR' if self._fast_cdr else 'message objects'}
+        if self._live_view is not None:
+            extra['foxglove_live_view'] = self._live_view.status()
         with self.lock:
             return D.emulator_snapshot(
                 self._emu, self.get_fully_qualified_name(), contact,
