@@ -38,7 +38,7 @@ _NS = 1_000_000_000
 DEFAULT_AMBIENT_PRESSURE = 101325.0  # Pa
 
 # Field kinds produced by the mapping.
-PRESSURE, FLOW, PISTON = "pressure", "flow", "piston"
+PRESSURE, FLOW, PISTON = 'pressure', 'flow', 'piston'
 
 
 def stamp_from_ns(stamp_ns: int) -> Time:
@@ -62,7 +62,7 @@ def _tick_fields(sample: Any, ambient_pressure: float,
     ambient = float(ambient_pressure)
     sensors = sample.sensors
     variances = sample.variances
-    stamps = getattr(sample, "stamps", None)
+    stamps = getattr(sample, 'stamps', None)
     for name in PRESSURE_NAMES:
         value = sensors.get(name)
         if value is not None:
@@ -72,16 +72,16 @@ def _tick_fields(sample: Any, ambient_pressure: float,
     for name in FLOW_NAMES:
         value = sensors.get(name)
         if value is not None:
-            yield SENSOR_TOPICS[name], FLOW, "", (float(value),), 0
+            yield SENSOR_TOPICS[name], FLOW, '', (float(value),), 0
     if ground_truth:
         truth = sample.truth
         for name in PRESSURE_NAMES:
             yield (GROUND_TRUTH_TOPICS[name], PRESSURE, name,
                    (float(truth[name]) + ambient, 0.0), 0)
         for name in FLOW_NAMES:
-            yield GROUND_TRUTH_TOPICS[name], FLOW, "", (float(truth[name]),), 0
-        yield (PISTON_TOPIC, PISTON, "",
-               (float(truth["x"]), float(truth["v"]), float(truth["force"])), 0)
+            yield GROUND_TRUTH_TOPICS[name], FLOW, '', (float(truth[name]),), 0
+        yield (PISTON_TOPIC, PISTON, '',
+               (float(truth['x']), float(truth['v']), float(truth['force'])), 0)
 
 
 # ------------------------------------------------------------ message objects
@@ -127,26 +127,26 @@ def tick_messages(sample: Any, stamp_ns: int, ambient_pressure: float = DEFAULT_
 
 
 # --------------------------------------------------------------- CDR bytes
-_ENCAPSULATION = b"\x00\x01\x00\x00"   # CDR little endian, options 0
+_ENCAPSULATION = b'\x00\x01\x00\x00'   # CDR little endian, options 0
 
 
 def _pressure_struct(frame_id: str) -> struct.Struct:
     # payload: int32 sec, uint32 nanosec, uint32 len, chars+NUL, pad to 8, float64 x2
     n = len(frame_id.encode()) + 1
     pad = -(12 + n) % 8
-    return struct.Struct(f"<4siII{n}s{pad}xdd")
+    return struct.Struct(f'<4siII{n}s{pad}xdd')
 
 
 _PRESSURE_STRUCTS = {name: (_pressure_struct(name), name.encode(),
                             len(name.encode()) + 1) for name in PRESSURE_NAMES}
-_FLOAT64 = struct.Struct("<4sd")
+_FLOAT64 = struct.Struct('<4sd')
 # JointState: header (frame_id ''), name [piston], position/velocity/effort of length 1.
 _JOINT_NAME = PISTON_JOINT_NAME.encode()
 _JN = len(_JOINT_NAME) + 1
 _JOINT_STATE = struct.Struct(
-    f"<4siII1s3xII{_JN}s{-(24 + _JN) % 4}x"  # header, name count, string
-    + "I4xd" + "I4xd" + "I4xd")             # three float64[1] (count, pad to 8, value)
-_CLOCK = struct.Struct("<4siI")
+    f'<4siII1s3xII{_JN}s{-(24 + _JN) % 4}x'  # header, name count, string
+    + 'I4xd' + 'I4xd' + 'I4xd')             # three float64[1] (count, pad to 8, value)
+_CLOCK = struct.Struct('<4siI')
 
 
 def tick_messages_serialized(sample: Any, stamp_ns: int,
@@ -164,7 +164,7 @@ def tick_messages_serialized(sample: Any, stamp_ns: int,
         elif kind == FLOW:
             data = _FLOAT64.pack(_ENCAPSULATION, values[0])
         else:
-            data = _JOINT_STATE.pack(_ENCAPSULATION, sec, nanosec, 1, b"", 1, _JN, _JOINT_NAME,
+            data = _JOINT_STATE.pack(_ENCAPSULATION, sec, nanosec, 1, b'', 1, _JN, _JOINT_NAME,
                                      1, values[0], 1, values[1], 1, values[2])
         out.append((topic, data))
     return out
@@ -211,9 +211,9 @@ def fault_labels_message(statuses, stamp_ns: int):
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
     array = DiagnosticArray(status=[
-        DiagnosticStatus(level=bytes([s["level"]]), name=s["name"], message=s["message"],
-                         hardware_id=s["hardware_id"],
-                         values=[KeyValue(key=k, value=v) for k, v in s["values"]])
+        DiagnosticStatus(level=bytes([s['level']]), name=s['name'], message=s['message'],
+                         hardware_id=s['hardware_id'],
+                         values=[KeyValue(key=k, value=v) for k, v in s['values']])
         for s in statuses])
     array.header.stamp = stamp_from_ns(stamp_ns)
     return array

@@ -14,15 +14,15 @@ from dataclasses import dataclass
 from typing import Dict, Tuple
 
 #: Sensor / signal names, as used by the emulator (TickSample.sensors/.truth keys).
-PRESSURE_NAMES: Tuple[str, ...] = ("p_a", "p_b", "p_prv")
-FLOW_NAMES: Tuple[str, ...] = ("q_a", "q_b")
+PRESSURE_NAMES: Tuple[str, ...] = ('p_a', 'p_b', 'p_prv')
+FLOW_NAMES: Tuple[str, ...] = ('q_a', 'q_b')
 SENSOR_NAMES: Tuple[str, ...] = PRESSURE_NAMES + FLOW_NAMES
 
-FLUID_PRESSURE = "sensor_msgs/msg/FluidPressure"
-FLOAT64 = "std_msgs/msg/Float64"
-JOINT_STATE = "sensor_msgs/msg/JointState"
-DIAGNOSTIC_ARRAY = "diagnostic_msgs/msg/DiagnosticArray"
-CLOCK = "rosgraph_msgs/msg/Clock"
+FLUID_PRESSURE = 'sensor_msgs/msg/FluidPressure'
+FLOAT64 = 'std_msgs/msg/Float64'
+JOINT_STATE = 'sensor_msgs/msg/JointState'
+DIAGNOSTIC_ARRAY = 'diagnostic_msgs/msg/DiagnosticArray'
+CLOCK = 'rosgraph_msgs/msg/Clock'
 
 
 @dataclass(frozen=True)
@@ -30,18 +30,18 @@ class QoSSpec:
     """A QoS profile as plain data (ROS 2 policy names, lower case)."""
 
     reliability: str  # "reliable" | "best_effort"
-    history: str = "keep_last"
+    history: str = 'keep_last'
     depth: int = 10
-    durability: str = "volatile"
+    durability: str = 'volatile'
 
 
-RELIABLE_10 = QoSSpec("reliable", "keep_last", 10, "volatile")
+RELIABLE_10 = QoSSpec('reliable', 'keep_last', 10, 'volatile')
 #: Publisher QoS of every per-tick sample topic: reliable with a history of 1000 samples
 #: (1 s at 1 kHz), so a reliable reader stalled for up to about a second still gets every
 #: sample resent (with keep-last 10 a 150 ms reader stall lost ~2 % of the samples).
 SAMPLE_HISTORY_DEPTH = 1000
-RELIABLE_SAMPLES = QoSSpec("reliable", "keep_last", SAMPLE_HISTORY_DEPTH, "volatile")
-BEST_EFFORT_10 = QoSSpec("best_effort", "keep_last", 10, "volatile")
+RELIABLE_SAMPLES = QoSSpec('reliable', 'keep_last', SAMPLE_HISTORY_DEPTH, 'volatile')
+BEST_EFFORT_10 = QoSSpec('best_effort', 'keep_last', 10, 'volatile')
 
 
 @dataclass(frozen=True)
@@ -59,66 +59,66 @@ def _t(name, type_, direction, qos, description, group):
 
 
 TOPICS: Tuple[TopicSpec, ...] = (
-    _t("prv/command", FLOAT64, "sub", BEST_EFFORT_10,
-       "PRV set-point, Pa gauge (P_PRV demand); NaN/inf rejected, out of range clamped", "command"),
-    _t("bdcv/command", FLOAT64, "sub", BEST_EFFORT_10,
-       "BDCV spool command, -1..1 (+1: supply->A, B->tank; -1: supply->B, A->tank; 0: closed)", "command"),
-    _t("sensors/p_a", FLUID_PRESSURE, "pub", RELIABLE_SAMPLES,
-       "measured chamber A pressure, absolute Pa (gauge + ambient_pressure), variance Pa^2", "sensor"),
-    _t("sensors/p_b", FLUID_PRESSURE, "pub", RELIABLE_SAMPLES,
-       "measured chamber B pressure, absolute Pa, variance Pa^2", "sensor"),
-    _t("sensors/p_prv", FLUID_PRESSURE, "pub", RELIABLE_SAMPLES,
-       "measured PRV outlet pressure, absolute Pa, variance Pa^2", "sensor"),
-    _t("sensors/q_a", FLOAT64, "pub", RELIABLE_SAMPLES,
-       "measured flow Q_A at port A, m^3/s (paper sign: + from supply into chamber A)", "sensor"),
-    _t("sensors/q_b", FLOAT64, "pub", RELIABLE_SAMPLES,
-       "measured flow Q_B at port B, m^3/s (paper sign: + from chamber B to tank)", "sensor"),
-    _t("ground_truth/p_a", FLUID_PRESSURE, "pub", RELIABLE_SAMPLES,
-       "true chamber A pressure, absolute Pa, variance 0", "ground_truth"),
-    _t("ground_truth/p_b", FLUID_PRESSURE, "pub", RELIABLE_SAMPLES,
-       "true chamber B pressure, absolute Pa, variance 0", "ground_truth"),
-    _t("ground_truth/p_prv", FLUID_PRESSURE, "pub", RELIABLE_SAMPLES,
-       "true PRV outlet pressure, absolute Pa, variance 0", "ground_truth"),
-    _t("ground_truth/q_a", FLOAT64, "pub", RELIABLE_SAMPLES,
-       "true flow Q_A, m^3/s (paper sign)", "ground_truth"),
-    _t("ground_truth/q_b", FLOAT64, "pub", RELIABLE_SAMPLES,
-       "true flow Q_B, m^3/s (paper sign)", "ground_truth"),
-    _t("ground_truth/piston", JOINT_STATE, "pub", RELIABLE_SAMPLES,
-       "name [piston]: position x (m), velocity v (m/s), effort net hydraulic force (N)", "ground_truth"),
-    _t("ground_truth/faults", DIAGNOSTIC_ARRAY, "pub", QoSSpec("reliable", "keep_last", 10,
-                                                             "transient_local"),
-       "fault labels: one status per scenario fault, OK inactive / WARN active; at every "
-       "change and 1 Hz (only with faults)", "faults"),
-    _t("/diagnostics", DIAGNOSTIC_ARRAY, "pub", RELIABLE_10,
-       "1 Hz status: real-time factor, missed ticks, contact, command ages, RMW", "diagnostics"),
-    _t("/clock", CLOCK, "pub", RELIABLE_SAMPLES,
-       "simulation time (only when publish_clock is true)", "clock"),
+    _t('prv/command', FLOAT64, 'sub', BEST_EFFORT_10,
+       'PRV set-point, Pa gauge (P_PRV demand); NaN/inf rejected, out of range clamped', 'command'),
+    _t('bdcv/command', FLOAT64, 'sub', BEST_EFFORT_10,
+       'BDCV spool command, -1..1 (+1: supply->A, B->tank; -1: supply->B, A->tank; 0: closed)', 'command'),
+    _t('sensors/p_a', FLUID_PRESSURE, 'pub', RELIABLE_SAMPLES,
+       'measured chamber A pressure, absolute Pa (gauge + ambient_pressure), variance Pa^2', 'sensor'),
+    _t('sensors/p_b', FLUID_PRESSURE, 'pub', RELIABLE_SAMPLES,
+       'measured chamber B pressure, absolute Pa, variance Pa^2', 'sensor'),
+    _t('sensors/p_prv', FLUID_PRESSURE, 'pub', RELIABLE_SAMPLES,
+       'measured PRV outlet pressure, absolute Pa, variance Pa^2', 'sensor'),
+    _t('sensors/q_a', FLOAT64, 'pub', RELIABLE_SAMPLES,
+       'measured flow Q_A at port A, m^3/s (paper sign: + from supply into chamber A)', 'sensor'),
+    _t('sensors/q_b', FLOAT64, 'pub', RELIABLE_SAMPLES,
+       'measured flow Q_B at port B, m^3/s (paper sign: + from chamber B to tank)', 'sensor'),
+    _t('ground_truth/p_a', FLUID_PRESSURE, 'pub', RELIABLE_SAMPLES,
+       'true chamber A pressure, absolute Pa, variance 0', 'ground_truth'),
+    _t('ground_truth/p_b', FLUID_PRESSURE, 'pub', RELIABLE_SAMPLES,
+       'true chamber B pressure, absolute Pa, variance 0', 'ground_truth'),
+    _t('ground_truth/p_prv', FLUID_PRESSURE, 'pub', RELIABLE_SAMPLES,
+       'true PRV outlet pressure, absolute Pa, variance 0', 'ground_truth'),
+    _t('ground_truth/q_a', FLOAT64, 'pub', RELIABLE_SAMPLES,
+       'true flow Q_A, m^3/s (paper sign)', 'ground_truth'),
+    _t('ground_truth/q_b', FLOAT64, 'pub', RELIABLE_SAMPLES,
+       'true flow Q_B, m^3/s (paper sign)', 'ground_truth'),
+    _t('ground_truth/piston', JOINT_STATE, 'pub', RELIABLE_SAMPLES,
+       'name [piston]: position x (m), velocity v (m/s), effort net hydraulic force (N)', 'ground_truth'),
+    _t('ground_truth/faults', DIAGNOSTIC_ARRAY, 'pub', QoSSpec('reliable', 'keep_last', 10,
+                                                             'transient_local'),
+       'fault labels: one status per scenario fault, OK inactive / WARN active; at every '
+       'change and 1 Hz (only with faults)', 'faults'),
+    _t('/diagnostics', DIAGNOSTIC_ARRAY, 'pub', RELIABLE_10,
+       '1 Hz status: real-time factor, missed ticks, contact, command ages, RMW', 'diagnostics'),
+    _t('/clock', CLOCK, 'pub', RELIABLE_SAMPLES,
+       'simulation time (only when publish_clock is true)', 'clock'),
 )
 
 TOPICS_BY_NAME: Dict[str, TopicSpec] = {t.name: t for t in TOPICS}
 
 #: Topics produced by messages.tick_messages (one sample per tick).
-SENSOR_TOPICS: Dict[str, str] = {n: "sensors/" + n for n in SENSOR_NAMES}
-GROUND_TRUTH_TOPICS: Dict[str, str] = {n: "ground_truth/" + n for n in SENSOR_NAMES}
-PISTON_TOPIC = "ground_truth/piston"
-PISTON_JOINT_NAME = "piston"
-COMMAND_TOPICS: Dict[str, str] = {"prv": "prv/command", "bdcv": "bdcv/command"}
-DIAGNOSTICS_TOPIC = "/diagnostics"
-FAULTS_TOPIC = "ground_truth/faults"
-CLOCK_TOPIC = "/clock"
-RESET_SERVICE = ("reset", "std_srvs/srv/Trigger")
+SENSOR_TOPICS: Dict[str, str] = {n: 'sensors/' + n for n in SENSOR_NAMES}
+GROUND_TRUTH_TOPICS: Dict[str, str] = {n: 'ground_truth/' + n for n in SENSOR_NAMES}
+PISTON_TOPIC = 'ground_truth/piston'
+PISTON_JOINT_NAME = 'piston'
+COMMAND_TOPICS: Dict[str, str] = {'prv': 'prv/command', 'bdcv': 'bdcv/command'}
+DIAGNOSTICS_TOPIC = '/diagnostics'
+FAULTS_TOPIC = 'ground_truth/faults'
+CLOCK_TOPIC = '/clock'
+RESET_SERVICE = ('reset', 'std_srvs/srv/Trigger')
 
 
 def tick_topics(ground_truth: bool = True) -> Tuple[TopicSpec, ...]:
     """Topics that carry per-tick samples (what tick_messages can emit)."""
-    groups = ("sensor", "ground_truth") if ground_truth else ("sensor",)
+    groups = ('sensor', 'ground_truth') if ground_truth else ('sensor',)
     return tuple(t for t in TOPICS if t.group in groups)
 
 
 def msg_class(type_string: str):
     """'sensor_msgs/msg/FluidPressure' -> the generated Python class."""
-    pkg, kind, name = type_string.split("/")
-    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+    pkg, kind, name = type_string.split('/')
+    return getattr(importlib.import_module(f'{pkg}.{kind}'), name)
 
 
 def qos_profile(spec: QoSSpec):
@@ -126,11 +126,11 @@ def qos_profile(spec: QoSSpec):
     from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile,
                            ReliabilityPolicy)
     return QoSProfile(
-        reliability={"reliable": ReliabilityPolicy.RELIABLE,
-                     "best_effort": ReliabilityPolicy.BEST_EFFORT}[spec.reliability],
-        history={"keep_last": HistoryPolicy.KEEP_LAST,
-                 "keep_all": HistoryPolicy.KEEP_ALL}[spec.history],
+        reliability={'reliable': ReliabilityPolicy.RELIABLE,
+                     'best_effort': ReliabilityPolicy.BEST_EFFORT}[spec.reliability],
+        history={'keep_last': HistoryPolicy.KEEP_LAST,
+                 'keep_all': HistoryPolicy.KEEP_ALL}[spec.history],
         depth=spec.depth,
-        durability={"volatile": DurabilityPolicy.VOLATILE,
-                    "transient_local": DurabilityPolicy.TRANSIENT_LOCAL}[spec.durability],
+        durability={'volatile': DurabilityPolicy.VOLATILE,
+                    'transient_local': DurabilityPolicy.TRANSIENT_LOCAL}[spec.durability],
     )
