@@ -190,8 +190,8 @@ def test_namespace_remap_gives_a_second_rig(h):
     box0 = h.listen("/sensors/p_a", FluidPressure)
     box1 = h.listen("/rig1/sensors/p_a", FluidPressure)
     pub = h.probe.create_publisher(Float64, "/rig1/prv/command", 10)
-    _publish_until(h, pub, 2.0e6, lambda: rig1.emulator.prv_setpoint == 2.0e6, "rig1 command")
-    assert rig0.emulator.prv_setpoint == 0.0
+    _publish_until(h, pub, 2.0e6, lambda: rig1.command("prv") == 2.0e6, "rig1 command")
+    assert rig0.command("prv") == 0.0
     h.wait_matched(rig0, ["sensors/p_a"])
     h.wait_matched(rig1, ["sensors/p_a"])
     rig0.step(1)
@@ -292,7 +292,7 @@ def test_p_prv_follows_a_prv_command(h, qos):
     h.step(node, 20, "/ground_truth/p_prv")
     assert truth[-1].fluid_pressure == pytest.approx(AMBIENT, abs=1.0)
     pub = h.probe.create_publisher(Float64, "prv/command", qos)
-    _publish_until(h, pub, 2.0e6, lambda: node.emulator.prv_setpoint == 2.0e6, "the command")
+    _publish_until(h, pub, 2.0e6, lambda: node.command("prv") == 2.0e6, "the command")
     h.step(node, 250, "/ground_truth/p_prv")       # 12 PRV time constants
     assert truth[-1].fluid_pressure == pytest.approx(2.0e6 + AMBIENT, rel=2e-3)
     assert sensor[-1].fluid_pressure == pytest.approx(2.0e6 + AMBIENT, abs=6 * 15250.0)
@@ -308,14 +308,14 @@ def test_piston_stops_for_zero_and_reverses_for_negative_bdcv(h):
     h.step(node, 300, "/ground_truth/piston", batch=10)
     assert piston[-1].velocity[0] < -0.05                    # +1: supply -> A, towards x = 0
     x_moving = piston[-1].position[0]
-    _publish_until(h, pub, 0.0, lambda: node.emulator.bdcv_command == 0.0, "bdcv 0")
+    _publish_until(h, pub, 0.0, lambda: node.command("bdcv") == 0.0, "bdcv 0")
     h.step(node, 300, "/ground_truth/piston")
     assert abs(piston[-1].velocity[0]) < 1e-3                # ports shut: piston stops
     x_stopped = piston[-1].position[0]
     assert 0.0 < x_stopped < x_moving
     h.step(node, 100, "/ground_truth/piston")
     assert abs(piston[-1].position[0] - x_stopped) < 1e-4
-    _publish_until(h, pub, -1.0, lambda: node.emulator.bdcv_command == -1.0, "bdcv -1")
+    _publish_until(h, pub, -1.0, lambda: node.command("bdcv") == -1.0, "bdcv -1")
     h.step(node, 300, "/ground_truth/piston")
     assert piston[-1].velocity[0] > 0.02                     # reversed: towards x = L
     assert piston[-1].position[0] > x_stopped
@@ -331,13 +331,13 @@ def test_non_finite_commands_are_ignored(h, bad):
         box = h.listen(topic, JointState)
         h.wait_matched(node, ["ground_truth/piston"])
         pub = h.probe.create_publisher(Float64, f"/run{int(with_bad)}/bdcv/command", RELIABLE)
-        _publish_until(h, pub, 0.5, lambda: node.emulator.bdcv_command == 0.5, "bdcv 0.5")
+        _publish_until(h, pub, 0.5, lambda: node.command("bdcv") == 0.5, "bdcv 0.5")
         h.step(node, 50, topic)
         if with_bad:
             for _ in range(5):
                 pub.publish(Float64(data=bad))
             h.spin_until(lambda: node.command_counts["bdcv"]["refused"] >= 5, what="5 NaNs")
-            assert node.emulator.bdcv_command == 0.5           # last valid command in force
+            assert node.command("bdcv") == 0.5                 # last valid command in force
         h.step(node, 100, topic)
         runs.append([(m.position[0], m.velocity[0], m.effort[0]) for m in box])
     assert runs[0] == runs[1]
@@ -348,6 +348,8 @@ def test_out_of_range_command_is_clamped(h):
     node = h.rig()
     pub = h.probe.create_publisher(Float64, "bdcv/command", RELIABLE)
     _publish_until(h, pub, 7.0, lambda: node.command_counts["bdcv"]["clamped"] > 0, "clamp")
+    assert node.command("bdcv") == 1.0
+    node.step(1)
     assert node.emulator.bdcv_command == 1.0
 
 
@@ -359,7 +361,7 @@ def test_reset_service(h):
     h.wait_matched(node, ["ground_truth/piston", "sensors/p_a"])
     pub = h.probe.create_publisher(Float64, "prv/command", RELIABLE)
     h.step(node, 400, "/ground_truth/piston")
-    _publish_until(h, pub, 5.0e5, lambda: node.emulator.prv_setpoint == 5.0e5, "prv command")
+    _publish_until(h, pub, 5.0e5, lambda: node.command("prv") == 5.0e5, "prv command")
     h.step(node, 10, "/ground_truth/piston")
     assert piston[-1].position[0] < 0.15                     # stroked
     first_sensor = p_a[0].fluid_pressure

@@ -1,52 +1,86 @@
 """
-Command inputs of the node: subscriptions, refusal counters, rate-limited warnings.
+Command inputs of the node: raw subscriptions, latest valid value per tick, refusal counts.
 
-One ``CommandInput`` per input (``prv``, ``bdcv``).  A message is applied to the
-emulator under the node's lock; what the emulator refuses (non-finite) or clamps is
-counted (total and per diagnostics window) and logged at most once a second per input,
-so a flood of NaNs stays readable.
+One ``CommandInput`` per input (``prv``, ``bdcv``).  The subscription takes the CDR
+bytes (``raw=True``: no message object is built); the callback decodes the one double
+with ``struct``, refuses a non-finite value (the last valid command stays), clamps an
+out-of-range one to ``constants.command_limits`` and keeps it as *pending*.  The tick
+thread applies only the latest pending value, once per tick (``apply``), so a flood of
+commands costs the tick thread nothing but one assignment per tick.  A command thus
+takes effect at the next tick after it arrived, as before.
+
+What is refused or clamped is counted (total and per diagnostics window) and logged at
+most once a second per input, so a flood of NaNs stays readable.
 """
 
 from __future__ import annotations
 
-import threading
+import math
+import struct
 import time
 from typing import Callable, Dict, Optional, Tuple
 
-from hydro_rig_sim.constants import INPUTS
+from hydro_rig_sim.constants import command_limits, INPUTS
 
 from .topics import COMMAND_TOPICS
 
 LOG_PERIOD_NS = 1_000_000_000
+_LE = struct.Struct('<d')
+_BE = struct.Struct('>d')
+
+
+def decode_float64(data: bytes) -> float:
+    """Return the value of a serialized std_msgs/Float64 (CDR, either byte order)."""
+    if len(data) < 12:
+        raise ValueError(f'std_msgs/Float64 needs 12 bytes, got {len(data)}')
+    return (_LE if data[1] & 1 else _BE).unpack_from(data, 4)[0]
 
 
 class CommandInput:
-    """Apply one input's commands to the emulator; count and report refusals."""
+    """Receive one input's commands; hand the latest valid one to the tick thread."""
 
     def __init__(self, name: str, apply: Callable[[float], Optional[str]],
-                 lock: threading.RLock, warn: Callable[[str], None]):
-        """Wrap ``apply(value) -> reason or None`` (an emulator command method)."""
+                 p_prv_max: Callable[[], float], warn: Callable[[str], None]):
+        """Wrap ``apply(value)`` (an emulator command method, called by the tick thread)."""
         self.name = name
         self.topic = COMMAND_TOPICS[name]
         self._apply = apply
-        self._lock = lock
+        self._p_prv_max = p_prv_max
         self._warn = warn
+        self.pending: Optional[float] = None
+        self.received = 0
         self.counts = {'refused': 0, 'clamped': 0}
         self.window = {'refused': 0, 'clamped': 0}
         self._last_log_ns: Optional[int] = None
         self._suppressed = 0
 
-    def __call__(self, msg) -> None:
-        """Handle one std_msgs/Float64 command."""
-        with self._lock:
-            reason = self._apply(msg.data)
-        if reason:
-            kind = 'refused' if 'rejected' in reason else 'clamped'
-            self.counts[kind] += 1
-            self.window[kind] += 1
-            self._report(f'{self.topic}: {reason}')
+    def __call__(self, data: bytes) -> None:
+        """Handle one serialized std_msgs/Float64 (executor thread)."""
+        self.received += 1
+        try:
+            value = decode_float64(bytes(data))
+        except (ValueError, struct.error) as exc:
+            self._count('refused', f'{self.topic}: malformed message ({exc}): rejected')
+            return
+        if not math.isfinite(value):
+            self._count('refused',
+                        f'{self.topic}: {value} is not finite: rejected, last valid command stays')
+            return
+        low, high = command_limits(self.name, self._p_prv_max())
+        if not low <= value <= high:
+            self._count('clamped', f'{self.topic}: {value:g} outside [{low:g}, {high:g}]: clamped')
+            value = min(max(value, low), high)
+        self.pending = value          # one reference assignment: atomic for the tick thread
 
-    def _report(self, text: str) -> None:
+    def apply(self) -> None:
+        """Apply the latest pending command (tick thread, under the node's lock)."""
+        value, self.pending = self.pending, None
+        if value is not None:
+            self._apply(value)
+
+    def _count(self, kind: str, text: str) -> None:
+        self.counts[kind] += 1
+        self.window[kind] += 1
         now = time.monotonic_ns()
         if self._last_log_ns is None or now - self._last_log_ns >= LOG_PERIOD_NS:
             more = f' ({self._suppressed} more since the last report)' if self._suppressed else ''
@@ -63,7 +97,7 @@ class CommandInput:
         return refused, clamped
 
 
-def command_inputs(emu, lock, warn) -> Dict[str, CommandInput]:
+def command_inputs(emu, p_prv_max, warn) -> Dict[str, CommandInput]:
     """Return a CommandInput per input of the emulator ``emu``."""
     apply = {'prv': emu.command_prv, 'bdcv': emu.command_bdcv}
-    return {name: CommandInput(name, apply[name], lock, warn) for name in INPUTS}
+    return {name: CommandInput(name, apply[name], p_prv_max, warn) for name in INPUTS}

@@ -132,13 +132,14 @@ class HydroRigNode(Node):
         self._ticker = Ticker(self._emu, self.lock, lambda: self._live, self._clock_pub,
                               self._fast_cdr, lambda: self.get_clock().now().nanoseconds,
                               self.get_logger(), self._housekeeping, self._on_anchor,
-                              self.context.ok)
+                              self.context.ok, self._apply_commands)
         # Commands (best effort: matches reliable and best-effort publishers).
-        self._inputs = command_inputs(self._emu, self.lock, self.get_logger().warning)
+        self._inputs = command_inputs(self._emu, lambda: self._live[0].rig.p_prv_max,
+                                      self.get_logger().warning)
         self._subs = [
             self.create_subscription(
                 Float64, cmd.topic, cmd, qos_profile(TOPICS_BY_NAME[cmd.topic].qos),
-                qos_overriding_options=QoSOverridingOptions.with_default_policies())
+                qos_overriding_options=QoSOverridingOptions.with_default_policies(), raw=True)
             for cmd in self._inputs.values()]
         self._reset_srv = self.create_service(Trigger, 'reset', self._on_reset)
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -222,6 +223,17 @@ class HydroRigNode(Node):
         """Return {input: {'refused': n, 'clamped': n}} since start."""
         return {name: dict(cmd.counts) for name, cmd in self._inputs.items()}
 
+    def command(self, name: str) -> float:
+        """Return the command of input ``name`` in force from the next tick on."""
+        pending = self._inputs[name].pending
+        if pending is not None:
+            return pending
+        return self._emu.prv_setpoint if name == 'prv' else self._emu.bdcv_command
+
+    def _apply_commands(self) -> None:
+        for cmd in self._inputs.values():
+            cmd.apply()
+
     def publisher(self, topic: str):
         """Return the publisher of a relative topic name (as in topics.py), or None."""
         if topic == CLOCK_TOPIC:
@@ -258,6 +270,8 @@ class HydroRigNode(Node):
 
     def _on_reset(self, request, response):
         with self.lock:
+            for cmd in self._inputs.values():
+                cmd.pending = None
             self._emu.reset()
             self._ticker.diverged = None
             prv, bdcv = self._emu.prv_setpoint, self._emu.bdcv_command

@@ -41,12 +41,13 @@ class Ticker:
                  live: Callable[[], Tuple[NodeConfig, Dict[str, Any]]], clock_pub,
                  fast_cdr: bool, ros_now_ns: Callable[[], int], logger,
                  housekeeping: Callable[[int], None], on_anchor: Callable[[int, int], None],
-                 ok: Callable[[], bool]):
-        """Wire the ticker; ``ok()`` tells whether the ROS context is still up."""
+                 ok: Callable[[], bool], before_tick: Callable[[], None] = lambda: None):
+        """Wire the ticker; ``ok()``: ROS context up; ``before_tick()``: apply commands."""
         self.emu, self.lock, self._live = emu, lock, live
         self._clock_pub, self._fast_cdr = clock_pub, fast_cdr
         self._ros_now_ns, self._log = ros_now_ns, logger
         self._housekeeping, self._on_anchor, self._ok = housekeeping, on_anchor, ok
+        self._before_tick = before_tick
         cfg = live()[0]
         self.k = 0
         self.stamp_base_ns = 0 if cfg.publish_clock else ros_now_ns()
@@ -73,6 +74,7 @@ class Ticker:
         """Advance the emulator one period (tick k) and build its messages."""
         with self.lock:
             sample = None
+            self._before_tick()
             if self.diverged is None:
                 try:
                     sample = self.emu.tick()
