@@ -241,6 +241,27 @@ def test_sigint_after_parameter_abuse_ends_the_node_promptly(controller, tmp_pat
     print(f"exit {took:.2f} s after SIGINT")
 
 
+def test_lifecycle_option_runs_a_managed_node(controller, tmp_path):
+    from lifecycle_msgs.msg import Transition
+    from lifecycle_msgs.srv import ChangeState
+
+    rig = Rig(_node_cmd() + ["--lifecycle", "--ros-args", "-p", "publish_ground_truth:=false"],
+              tmp_path / "node.log")
+    c = controller
+    try:
+        box = []
+        c.node.create_subscription(FluidPressure, "sensors/p_a", box.append, RELIABLE)
+        change = c.node.create_client(ChangeState, "/hydro_rig/change_state")
+        for tid in (Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_ACTIVATE):
+            assert not box                                  # nothing before activation
+            response = _call(c, change, ChangeState.Request(transition=Transition(id=tid)), rig)
+            assert response.success, rig.text()
+        c.spin_until(lambda: len(box) >= 20, 60.0, "samples once active", rig)
+    finally:
+        code = rig.stop(signal.SIGINT)
+    assert code == 0 and "Traceback" not in rig.text(), rig.text()
+
+
 def test_sigterm_is_a_clean_exit(controller, tmp_path):
     rig = Rig(_node_cmd() + ["--ros-args", "-p", "publish_ground_truth:=false"],
               tmp_path / "node.log")

@@ -151,6 +151,29 @@ def updated_config(config: NodeConfig, changes: Mapping[str, Any]) -> NodeConfig
     return NodeConfig(values, rig, new_sensors)
 
 
+def make_emulator(config: NodeConfig):
+    """Return (RigEmulator, scenario name) for a config; ParameterError if it cannot be built."""
+    from hydro_rig_sim.emulator import RigEmulator
+    from hydro_rig_sim.errors import HydroRigError
+    from hydro_rig_sim.scenarios import load_scenario
+
+    scenario = None
+    if config.scenario:
+        try:
+            scenario = load_scenario(config.scenario)
+        except HydroRigError as exc:
+            raise ParameterError(f'scenario: {_one_line(exc)}') from None
+    try:
+        emu = RigEmulator(
+            config.rig, dict(config.sensors), sample_rate_hz=config.sample_rate_hz,
+            seed=config.seed, scenario=scenario,
+            initial_prv_setpoint=config.prv_initial_setpoint,
+            initial_bdcv_command=config.bdcv_initial_command)
+    except (HydroRigError, ValueError) as exc:
+        raise ParameterError(_one_line(exc)) from None
+    return emu, scenario.name if scenario else ''
+
+
 def changed_sensors(old: NodeConfig, new: NodeConfig) -> Dict[str, SensorParameters]:
     """Return the sensors whose parameters differ between two snapshots."""
     return {s: p for s, p in new.sensors.items() if old.sensors.get(s) != p}

@@ -58,9 +58,8 @@ import time
 from typing import Callable, Dict, Optional, Tuple
 
 from hydro_rig_sim.emulator import RigEmulator
-from hydro_rig_sim.errors import HydroRigError, ParameterError
+from hydro_rig_sim.errors import HydroRigError
 from hydro_rig_sim.model import Contact
-from hydro_rig_sim.scenarios import load_scenario
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.node import Node
@@ -71,7 +70,7 @@ from std_srvs.srv import Trigger
 from . import diagnostics as D
 from . import param_binding
 from .commands import command_inputs
-from .config import changed_sensors, NodeConfig
+from .config import changed_sensors, make_emulator, NodeConfig
 from .messages import cdr_matches_rmw
 from .pacing import LagStats, quantile
 from .ticker import one_line, Ticker
@@ -86,53 +85,45 @@ DIAGNOSTICS_PERIOD_NS = _NS
 class HydroRigNode(Node):
     """The rig emulator node; ``start()`` runs the real-time tick thread, ``step(n)`` ticks."""
 
-    def __init__(self, node_name: str = NODE_NAME, **kwargs):
-        """Declare the parameters, build the emulator and the ROS interface."""
+    def __init__(self, node_name: str = NODE_NAME, *, configure: bool = True, **kwargs):
+        """Declare the parameters; with ``configure``, build the emulator and the interface."""
         kwargs.update(param_binding.NODE_KWARGS)
         super().__init__(node_name, **kwargs)
         try:
-            self._configure()
+            self.lock = threading.RLock()
+            self.lockstep_timeouts: Optional[Callable[[], Tuple[int, int]]] = None
+            self._on_fatal: Optional[Callable[[BaseException], None]] = None
+            self._live: Tuple[NodeConfig, Dict[str, object]] = (param_binding.declare(self), {})
+            self._emu = None
+            self.add_on_set_parameters_callback(self._on_set_parameters)
+            if configure:
+                self._build()
         except BaseException:
             self.destroy_node()
             raise
 
     # ------------------------------------------------------------ configuration
-    def _configure(self):
-        self.lock = threading.RLock()
-        self.lockstep_timeouts: Optional[Callable[[], Tuple[int, int]]] = None
-        cfg = param_binding.declare(self)
-        scenario = None
-        if cfg.scenario:
-            try:
-                scenario = load_scenario(cfg.scenario)
-            except HydroRigError as exc:
-                raise ParameterError(f'scenario: {one_line(exc)}') from None
-        try:
-            self._emu = RigEmulator(
-                cfg.rig, dict(cfg.sensors), sample_rate_hz=cfg.sample_rate_hz, seed=cfg.seed,
-                scenario=scenario, initial_prv_setpoint=cfg.prv_initial_setpoint,
-                initial_bdcv_command=cfg.bdcv_initial_command)
-        except (HydroRigError, ValueError) as exc:
-            raise ParameterError(one_line(exc)) from None
-        self._scenario_name = scenario.name if scenario else ''
+    def _build(self):
+        """Create the emulator, the publishers, subscriptions, service and the ticker."""
+        cfg = self._live[0]
+        self._emu, self._scenario_name = make_emulator(cfg)
         self._rmw = rclpy.get_rmw_implementation_identifier()
         self._diag_last = (time.monotonic_ns(), 0)
         self._status_last_ns = time.monotonic_ns()
         self._rtf_achieved = math.nan
         # Publishers; (config, publishers) is swapped as one tuple (see _on_set_parameters).
-        pubs = {}
-        for spec in TOPICS:
-            if spec.direction == 'pub' and spec.group in ('sensor', 'diagnostics'):
-                pubs[spec.name] = self._make_publisher(spec.name)
+        pubs = {spec.name: self._make_publisher(spec.name) for spec in TOPICS
+                if spec.direction == 'pub' and spec.group in ('sensor', 'diagnostics')}
         if cfg.publish_ground_truth:
             pubs = self._with_ground_truth(pubs)
         self._clock_pub = self._make_publisher(CLOCK_TOPIC) if cfg.publish_clock else None
-        self._live: Tuple[NodeConfig, Dict[str, object]] = (cfg, pubs)
+        self._live = (cfg, pubs)
         self._fast_cdr = cdr_matches_rmw()
         self._ticker = Ticker(self._emu, self.lock, lambda: self._live, self._clock_pub,
                               self._fast_cdr, lambda: self.get_clock().now().nanoseconds,
                               self.get_logger(), self._housekeeping, self._on_anchor,
                               self.context.ok, self._apply_commands)
+        self._ticker.on_fatal = lambda exc: self._on_fatal and self._on_fatal(exc)
         # Commands (best effort: matches reliable and best-effort publishers).
         self._inputs = command_inputs(self._emu, lambda: self._live[0].rig.p_prv_max,
                                       self.get_logger().warning)
@@ -142,12 +133,27 @@ class HydroRigNode(Node):
                 qos_overriding_options=QoSOverridingOptions.with_default_policies(), raw=True)
             for cmd in self._inputs.values()]
         self._reset_srv = self.create_service(Trigger, 'reset', self._on_reset)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
         clock = f'sim time x{cfg.real_time_factor:g}' if cfg.publish_clock else 'wall clock'
         self.get_logger().info(
             f'rig emulator ready: {cfg.sample_rate_hz:g} Hz, {clock}, '
             f'scenario {self._scenario_name or "none"}, ground truth '
             f'{"on" if cfg.publish_ground_truth else "off"}, rmw {self._rmw}')
+
+    def _teardown(self):
+        """Undo ``_build`` (lifecycle cleanup): no emulator, no publishers, no ticker."""
+        if self._emu is None:
+            return
+        self.stop()
+        for pub in list(self._live[1].values()) + [self._clock_pub]:
+            if pub is not None:
+                self._destroy_publisher(pub)
+        for sub in self._subs:
+            self.destroy_subscription(sub)
+        self.destroy_service(self._reset_srv)
+        self._live, self._emu, self._clock_pub = (self._live[0], {}), None, None
+
+    def _destroy_publisher(self, pub):
+        self.destroy_publisher(pub)
 
     def _make_publisher(self, topic: str):
         spec = TOPICS_BY_NAME[topic]
@@ -197,21 +203,23 @@ class HydroRigNode(Node):
     @property
     def running(self) -> bool:
         """Tell whether the real-time tick thread runs."""
-        return self._ticker.running
+        ticker = getattr(self, '_ticker', None)
+        return self._emu is not None and ticker is not None and ticker.running
 
     @property
     def tick_error(self) -> Optional[BaseException]:
         """Return the exception that ended the tick thread, or None."""
-        return self._ticker.error
+        ticker = getattr(self, '_ticker', None)
+        return ticker.error if ticker is not None else None
 
     @property
     def on_fatal(self) -> Optional[Callable[[BaseException], None]]:
         """Return the callable run (in the tick thread) if the tick loop dies."""
-        return self._ticker.on_fatal
+        return self._on_fatal
 
     @on_fatal.setter
     def on_fatal(self, callback: Optional[Callable[[BaseException], None]]) -> None:
-        self._ticker.on_fatal = callback
+        self._on_fatal = callback
 
     @property
     def publisher_topics(self) -> Tuple[str, ...]:
@@ -251,6 +259,9 @@ class HydroRigNode(Node):
         if new is None:
             return SetParametersResult(successful=False, reason=reason)
         if new is config:
+            return SetParametersResult(successful=True)
+        if self._emu is None:            # not configured yet (lifecycle): values only
+            self._live = (new, pubs)
             return SetParametersResult(successful=True)
         if new.publish_ground_truth:     # publishers exist before any tick can use them
             pubs = self._with_ground_truth(pubs)
@@ -293,11 +304,12 @@ class HydroRigNode(Node):
 
     def stop(self, timeout: float = 5.0) -> None:
         """Stop the tick thread and wait for it (at most ``timeout`` s)."""
-        self._ticker.stop(timeout)
+        if self.running:
+            self._ticker.stop(timeout)
 
     def destroy_node(self):
         """Stop the tick thread, then destroy the node."""
-        if hasattr(self, '_ticker'):
+        if getattr(self, '_emu', None) is not None and self.running:
             self._ticker.stop()
         return super().destroy_node()
 

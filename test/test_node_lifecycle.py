@@ -1,0 +1,102 @@
+"""``hydro_rig_node --lifecycle``: the managed node driven through its lifecycle services."""
+
+from hydro_rig_sim.ros.lifecycle import HydroRigLifecycleNode
+from lifecycle_msgs.msg import State, Transition
+from lifecycle_msgs.srv import ChangeState, GetState
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import FluidPressure
+from test_node_ros import Harness
+
+RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+
+
+@pytest.fixture
+def lc():
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    executor = SingleThreadedExecutor(context=ctx)
+    probe = rclpy.create_node('probe', context=ctx)
+    executor.add_node(probe)
+    h = Harness(ctx, executor, probe)
+    node = HydroRigLifecycleNode(context=ctx, cli_args=[
+        '--ros-args', '-p', 'publish_ground_truth:=false', '-p', 'seed:=5'])
+    h.nodes.append(node)
+    executor.add_node(node)
+    change = probe.create_client(ChangeState, '/hydro_rig/change_state')
+    get = probe.create_client(GetState, '/hydro_rig/get_state')
+    h.spin_until(lambda: change.service_is_ready() and get.service_is_ready(),
+                 what='lifecycle services')
+
+    def transition(tid):
+        return h.call(change.call_async(ChangeState.Request(transition=Transition(id=tid))))
+
+    def state():
+        return h.call(get.call_async(GetState.Request())).current_state.id
+    try:
+        yield h, node, transition, state
+    finally:
+        node.stop()
+        executor.shutdown()
+        node.destroy_node()
+        probe.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+
+
+def _graph(h):
+    return dict(h.probe.get_publisher_names_and_types_by_node('hydro_rig', '/'))
+
+
+def test_configure_activate_deactivate_cleanup_shutdown(lc):
+    h, node, transition, state = lc
+    assert state() == State.PRIMARY_STATE_UNCONFIGURED
+    assert not node.configured and '/sensors/p_a' not in _graph(h)
+    # parameters are live-settable before configure
+    client = AsyncParameterClient(h.probe, 'hydro_rig')
+    h.spin_until(client.services_are_ready, what='parameter services')
+    (r,) = h.call(client.set_parameters([Parameter('plant.tau_prv', value=0.03)])).results
+    assert r.successful
+    assert transition(Transition.TRANSITION_CONFIGURE).success
+    assert state() == State.PRIMARY_STATE_INACTIVE
+    assert node.configured and node.emulator.rig.params.tau_prv == 0.03
+    h.spin_until(lambda: '/sensors/p_a' in _graph(h), what='publishers after configure')
+    assert not node.running
+    with pytest.raises(RuntimeError):
+        node.step(1)                                  # no ticking while inactive
+    box = h.listen('/sensors/p_a', FluidPressure, RELIABLE)
+    assert transition(Transition.TRANSITION_ACTIVATE).success
+    assert state() == State.PRIMARY_STATE_ACTIVE and node.running
+    h.spin_until(lambda: len(box) >= 50, 30.0, 'samples while active')
+    assert transition(Transition.TRANSITION_DEACTIVATE).success
+    assert state() == State.PRIMARY_STATE_INACTIVE and not node.running
+    k = node.tick_count
+    assert all(not pub.is_activated for pub in map(node.publisher, node.publisher_topics))
+    assert transition(Transition.TRANSITION_ACTIVATE).success     # time continues
+    h.spin_until(lambda: node.tick_count > k + 10, 30.0, 'ticks after re-activation')
+    assert transition(Transition.TRANSITION_DEACTIVATE).success
+    assert transition(Transition.TRANSITION_CLEANUP).success
+    assert state() == State.PRIMARY_STATE_UNCONFIGURED
+    assert not node.configured and node.publisher_topics == ()
+    h.spin_until(lambda: '/sensors/p_a' not in _graph(h), what='publishers gone')
+    assert transition(Transition.TRANSITION_UNCONFIGURED_SHUTDOWN).success
+    assert state() == State.PRIMARY_STATE_FINALIZED
+
+
+def test_configure_fails_cleanly_on_a_scenario_that_does_not_load(lc):
+    h, node, transition, state = lc
+    client = AsyncParameterClient(h.probe, 'hydro_rig')
+    h.spin_until(client.services_are_ready, what='parameter services')
+    # scenario is read-only: a fresh node with a bad scenario must still construct ...
+    bad = HydroRigLifecycleNode('rig_bad', context=h.ctx, cli_args=[
+        '--ros-args', '-p', 'scenario:=/no/such/scenario.yaml'])
+    h.nodes.append(bad)
+    h.executor.add_node(bad)
+    change = h.probe.create_client(ChangeState, '/rig_bad/change_state')
+    h.spin_until(change.service_is_ready, what='rig_bad lifecycle service')
+    response = h.call(change.call_async(ChangeState.Request(
+        transition=Transition(id=Transition.TRANSITION_CONFIGURE))))
+    assert not response.success and not bad.configured      # ... and refuse to configure
