@@ -279,18 +279,21 @@ class HydroRigNode(Node):
             self._live = (new, pubs)
         return SetParametersResult(successful=True)
 
-    def _on_reset(self, request, response):
+    def reset(self) -> str:
+        """Restore the emulator's initial state and default commands (time continues)."""
         with self.lock:
             for cmd in self._inputs.values():
                 cmd.pending = None
             self._emu.reset()
             self._ticker.diverged = None
             prv, bdcv = self._emu.prv_setpoint, self._emu.bdcv_command
-        response.success = True
-        response.message = (
-            f'reset to the initial state of scenario {self._scenario_name or "none"}; '
-            f'commands prv={prv:g} Pa, bdcv={bdcv:g}; effective from the next tick')
-        self.get_logger().info(response.message)
+        message = (f'reset to the initial state of scenario {self._scenario_name or "none"}; '
+                   f'commands prv={prv:g} Pa, bdcv={bdcv:g}; effective from the next tick')
+        self.get_logger().info(message)
+        return message
+
+    def _on_reset(self, request, response):
+        response.success, response.message = True, self.reset()
         return response
 
     # ---------------------------------------------------------------- ticking

@@ -177,9 +177,9 @@ def descriptor(spec: ParamSpec):
 
 # --------------------------------------------------------------------- validation
 def check_range(spec: ParamSpec, value) -> Optional[str]:
-    """Reason if ``value`` is outside the spec's ROS range (or not finite for a double)."""
-    if isinstance(value, float) and math.isnan(value):
-        return f"{spec.name}: must not be NaN"
+    """Reason if ``value`` is not finite or outside the spec's ROS range (None if it is in)."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return f"{spec.name}: must be finite (got {value!r})"
     if spec.range is None:
         return None
     lo, hi = spec.range
