@@ -138,10 +138,10 @@ def run_once(args) -> dict:
                                      stamped_cb(t.name) if stamped else count_cb(t.name),
                                      qos, raw=True)
 
-    def diag_cb(msg):
-        for st in msg.status:
-            if st.name.endswith(": emulator"):
-                diags.append(({kv.key: kv.value for kv in st.values}, time.monotonic()))
+    def diag_cb(msg):   # the node's tasks (emulator, commands, timing) as one dict
+        values = {kv.key: kv.value for st in msg.status for kv in st.values}
+        if "real_time_factor" in values:
+            diags.append((values, time.monotonic()))
     sub_node.create_subscription(msg_class("diagnostic_msgs/msg/DiagnosticArray"),
                                  "/diagnostics", diag_cb, 10)
 
