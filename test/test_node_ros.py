@@ -1,4 +1,5 @@
-"""The hydro_rig node in-process, driven deterministically over DDS (no launch).
+"""
+The hydro_rig node in-process, driven deterministically over DDS (no launch).
 
 Each test makes its own rclpy Context, the node, a probe node and a
 SingleThreadedExecutor on that context.  Most tests step the emulator with
@@ -13,9 +14,14 @@ import math
 from pathlib import Path
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from hydro_rig_sim.errors import ParameterError
+from hydro_rig_sim.model import RigParameters
+from hydro_rig_sim.ros.messages import ns_from_stamp
+from hydro_rig_sim.ros.node import HydroRigNode
+from hydro_rig_sim.ros.topics import TOPICS
 import pytest
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
@@ -24,12 +30,6 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import FluidPressure, JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
-
-from hydro_rig_sim.errors import ParameterError
-from hydro_rig_sim.model import RigParameters
-from hydro_rig_sim.ros.messages import ns_from_stamp
-from hydro_rig_sim.ros.node import HydroRigNode
-from hydro_rig_sim.ros.topics import TOPICS
 
 AMBIENT = 101325.0
 PERIOD = 1_000_000
@@ -44,11 +44,11 @@ class Harness:
         self.received = {}
 
     def rig(self, *params, ns=None, start=False):
-        args = ["--ros-args"]
+        args = ['--ros-args']
         for p in params:
-            args += ["-p", p]
+            args += ['-p', p]
         if ns:
-            args += ["-r", f"__ns:={ns}"]
+            args += ['-r', f'__ns:={ns}']
         node = HydroRigNode(context=self.ctx, cli_args=args)
         self.nodes.append(node)
         self.executor.add_node(node)
@@ -61,30 +61,30 @@ class Harness:
         self.probe.create_subscription(msg_type, topic, box.append, qos)
         return box
 
-    def spin_until(self, condition, timeout=10.0, what="condition"):
+    def spin_until(self, condition, timeout=10.0, what='condition'):
         deadline = time.monotonic() + timeout
         while not condition():
             if time.monotonic() > deadline:
-                raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+                raise AssertionError(f'timed out after {timeout} s waiting for {what}')
             self.executor.spin_once(timeout_sec=0.01)
 
     def wait_matched(self, node, topics, timeout=10.0):
         """Wait until the probe's subscriptions are matched to the node's publishers."""
         def ok():
             return all(node.publisher(t).get_subscription_count() > 0 for t in topics)
-        self.spin_until(ok, timeout, f"subscriptions on {topics}")
+        self.spin_until(ok, timeout, f'subscriptions on {topics}')
 
     def step(self, node, n, topic, batch=10):
-        """n ticks, in batches the reliable keep-last-10 writer can hold; wait for delivery."""
+        """Run n ticks in batches the reliable keep-last-10 writer can hold; wait for them."""
         box = self.received[topic]
         for done in range(0, n, batch):
             k = min(batch, n - done)
             target = len(box) + k
             node.step(k)
-            self.spin_until(lambda: len(box) >= target, 10.0, f"{k} samples on {topic}")
+            self.spin_until(lambda: len(box) >= target, 10.0, f'{k} samples on {topic}')
 
     def call(self, future, timeout=10.0):
-        self.spin_until(future.done, timeout, "service response")
+        self.spin_until(future.done, timeout, 'service response')
         return future.result()
 
 
@@ -93,7 +93,7 @@ def h():
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
     executor = SingleThreadedExecutor(context=ctx)
-    probe = rclpy.create_node("probe", context=ctx)
+    probe = rclpy.create_node('probe', context=ctx)
     executor.add_node(probe)
     harness = Harness(ctx, executor, probe)
     try:
@@ -117,7 +117,7 @@ def _publish_until(h, publisher, value, condition, what):
     deadline = time.monotonic() + 10.0
     while not condition():
         if time.monotonic() > deadline:
-            raise AssertionError(f"timed out waiting for {what}")
+            raise AssertionError(f'timed out waiting for {what}')
         publisher.publish(Float64(data=value))
         end = time.monotonic() + 0.05
         while time.monotonic() < end and not condition():
@@ -127,86 +127,86 @@ def _publish_until(h, publisher, value, condition, what):
 # ------------------------------------------------------------------ graph
 def test_topic_names_types_qos_and_service(h):
     node = h.rig()
-    expected_pubs = {"/" + t.name.lstrip("/"): t.type for t in TOPICS
-                     if t.direction == "pub" and t.name != "/clock"}
-    expected_subs = {"/" + t.name: t.type for t in TOPICS if t.direction == "sub"}
+    expected_pubs = {'/' + t.name.lstrip('/'): t.type for t in TOPICS
+                     if t.direction == 'pub' and t.name != '/clock'}
+    expected_subs = {'/' + t.name: t.type for t in TOPICS if t.direction == 'sub'}
 
     def graph():
-        pubs = dict(h.probe.get_publisher_names_and_types_by_node("hydro_rig", "/"))
-        subs = dict(h.probe.get_subscriber_names_and_types_by_node("hydro_rig", "/"))
-        srvs = dict(h.probe.get_service_names_and_types_by_node("hydro_rig", "/"))
+        pubs = dict(h.probe.get_publisher_names_and_types_by_node('hydro_rig', '/'))
+        subs = dict(h.probe.get_subscriber_names_and_types_by_node('hydro_rig', '/'))
+        srvs = dict(h.probe.get_service_names_and_types_by_node('hydro_rig', '/'))
         return pubs, subs, srvs
 
-    h.spin_until(lambda: expected_pubs.keys() <= graph()[0].keys(), what="publishers in the graph")
+    h.spin_until(lambda: expected_pubs.keys() <= graph()[0].keys(), what='publishers in the graph')
     pubs, subs, srvs = graph()
     for name, type_ in expected_pubs.items():
         assert pubs[name] == [type_], name
-    assert "/clock" not in pubs                       # only with publish_clock
+    assert '/clock' not in pubs                       # only with publish_clock
     for name, type_ in expected_subs.items():
         assert subs[name] == [type_], name
-    assert srvs["/reset"] == ["std_srvs/srv/Trigger"]
-    for info in h.probe.get_publishers_info_by_topic("/sensors/p_a"):
+    assert srvs['/reset'] == ['std_srvs/srv/Trigger']
+    for info in h.probe.get_publishers_info_by_topic('/sensors/p_a'):
         assert info.qos_profile.reliability == ReliabilityPolicy.RELIABLE
     for pub in node.publishers:     # depth is not visible in the graph: ask the publishers
-        if pub.topic_name != "/parameter_events":
+        if pub.topic_name != '/parameter_events':
             assert pub.qos_profile.depth == 10, pub.topic_name
             assert pub.qos_profile.reliability == ReliabilityPolicy.RELIABLE
-    for info in h.probe.get_subscriptions_info_by_topic("/prv/command"):
+    for info in h.probe.get_subscriptions_info_by_topic('/prv/command'):
         assert info.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
-    assert node.get_name() == "hydro_rig"
+    assert node.get_name() == 'hydro_rig'
 
 
 def test_ground_truth_off_clock_on_and_qos_override(h):
-    node = h.rig("publish_ground_truth:=false", "publish_clock:=true",
-          "qos_overrides./sensors/p_a.publisher.reliability:=best_effort",
-          "qos_overrides./sensors/p_a.publisher.depth:=50")
+    node = h.rig('publish_ground_truth:=false', 'publish_clock:=true',
+                 'qos_overrides./sensors/p_a.publisher.reliability:=best_effort',
+                 'qos_overrides./sensors/p_a.publisher.depth:=50')
 
     def pubs():
-        return dict(h.probe.get_publisher_names_and_types_by_node("hydro_rig", "/"))
-    h.spin_until(lambda: "/clock" in pubs() and "/sensors/q_b" in pubs(), what="publishers")
-    assert not any(name.startswith("/ground_truth/") for name in pubs())
-    assert pubs()["/clock"] == ["rosgraph_msgs/msg/Clock"]
-    (info,) = h.probe.get_publishers_info_by_topic("/sensors/p_a")
+        return dict(h.probe.get_publisher_names_and_types_by_node('hydro_rig', '/'))
+    h.spin_until(lambda: '/clock' in pubs() and '/sensors/q_b' in pubs(), what='publishers')
+    assert not any(name.startswith('/ground_truth/') for name in pubs())
+    assert pubs()['/clock'] == ['rosgraph_msgs/msg/Clock']
+    (info,) = h.probe.get_publishers_info_by_topic('/sensors/p_a')
     assert info.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
-    assert node.publisher("sensors/p_a").qos_profile.depth == 50
+    assert node.publisher('sensors/p_a').qos_profile.depth == 50
 
 
 def test_namespace_remap_gives_a_second_rig(h):
-    rig0 = h.rig("seed:=1")
-    rig1 = h.rig("seed:=2", ns="/rig1")
-    assert rig1.get_fully_qualified_name() == "/rig1/hydro_rig"
+    rig0 = h.rig('seed:=1')
+    rig1 = h.rig('seed:=2', ns='/rig1')
+    assert rig1.get_fully_qualified_name() == '/rig1/hydro_rig'
 
     def names(ns):
-        return dict(h.probe.get_publisher_names_and_types_by_node("hydro_rig", ns))
-    h.spin_until(lambda: "/rig1/sensors/p_a" in names("/rig1") and "/sensors/p_a" in names("/"),
-                 what="both rigs in the graph")
-    assert "/rig1/ground_truth/piston" in names("/rig1")
-    assert "/diagnostics" in names("/rig1")                   # global by convention
-    srvs = dict(h.probe.get_service_names_and_types_by_node("hydro_rig", "/rig1"))
-    assert "/rig1/reset" in srvs
-    subs = dict(h.probe.get_subscriber_names_and_types_by_node("hydro_rig", "/rig1"))
-    assert {"/rig1/prv/command", "/rig1/bdcv/command"} <= subs.keys()
+        return dict(h.probe.get_publisher_names_and_types_by_node('hydro_rig', ns))
+    h.spin_until(lambda: '/rig1/sensors/p_a' in names('/rig1') and '/sensors/p_a' in names('/'),
+                 what='both rigs in the graph')
+    assert '/rig1/ground_truth/piston' in names('/rig1')
+    assert '/diagnostics' in names('/rig1')                   # global by convention
+    srvs = dict(h.probe.get_service_names_and_types_by_node('hydro_rig', '/rig1'))
+    assert '/rig1/reset' in srvs
+    subs = dict(h.probe.get_subscriber_names_and_types_by_node('hydro_rig', '/rig1'))
+    assert {'/rig1/prv/command', '/rig1/bdcv/command'} <= subs.keys()
     # commands reach only the addressed rig
-    box0 = h.listen("/sensors/p_a", FluidPressure)
-    box1 = h.listen("/rig1/sensors/p_a", FluidPressure)
-    pub = h.probe.create_publisher(Float64, "/rig1/prv/command", 10)
-    _publish_until(h, pub, 2.0e6, lambda: rig1.command("prv") == 2.0e6, "rig1 command")
-    assert rig0.command("prv") == 0.0
-    h.wait_matched(rig0, ["sensors/p_a"])
-    h.wait_matched(rig1, ["sensors/p_a"])
+    box0 = h.listen('/sensors/p_a', FluidPressure)
+    box1 = h.listen('/rig1/sensors/p_a', FluidPressure)
+    pub = h.probe.create_publisher(Float64, '/rig1/prv/command', 10)
+    _publish_until(h, pub, 2.0e6, lambda: rig1.command('prv') == 2.0e6, 'rig1 command')
+    assert rig0.command('prv') == 0.0
+    h.wait_matched(rig0, ['sensors/p_a'])
+    h.wait_matched(rig1, ['sensors/p_a'])
     rig0.step(1)
     rig1.step(1)
-    h.spin_until(lambda: box0 and box1, what="a sample from each rig")
+    h.spin_until(lambda: box0 and box1, what='a sample from each rig')
 
 
 # ------------------------------------------------------------------ time
 def test_stamps_strictly_periodic_at_the_sample_period(h):
-    node = h.rig("sample_rate_hz:=500.0")
-    p_a = h.listen("/sensors/p_a", FluidPressure)
-    piston = h.listen("/ground_truth/piston", JointState)
-    h.wait_matched(node, ["sensors/p_a", "ground_truth/piston"])
-    h.step(node, 300, "/sensors/p_a")
-    h.spin_until(lambda: len(piston) >= 300, what="piston samples")
+    node = h.rig('sample_rate_hz:=500.0')
+    p_a = h.listen('/sensors/p_a', FluidPressure)
+    piston = h.listen('/ground_truth/piston', JointState)
+    h.wait_matched(node, ['sensors/p_a', 'ground_truth/piston'])
+    h.step(node, 300, '/sensors/p_a')
+    h.spin_until(lambda: len(piston) >= 300, what='piston samples')
     for box in (p_a, piston):
         stamps = _stamps(box)
         assert len(stamps) == 300
@@ -216,17 +216,18 @@ def test_stamps_strictly_periodic_at_the_sample_period(h):
 
 
 def test_real_time_loop_wall_clock_stamps(h):
-    """Tick thread in wall-clock mode: stamps on the exact grid, anchored at the start instant.
+    """
+    Tick thread in wall-clock mode: stamps on the exact grid, anchored at the start instant.
 
     (How close to wall time samples arrive is a timing figure: benchmarks/bench_node.py.)
     """
-    node = h.rig("publish_ground_truth:=false",
-                 "qos_overrides./sensors/p_a.publisher.depth:=1000")
-    box = h.listen("/sensors/p_a", FluidPressure)
-    h.wait_matched(node, ["sensors/p_a"])
+    node = h.rig('publish_ground_truth:=false',
+                 'qos_overrides./sensors/p_a.publisher.depth:=1000')
+    box = h.listen('/sensors/p_a', FluidPressure)
+    h.wait_matched(node, ['sensors/p_a'])
     before = node.get_clock().now().nanoseconds
     node.start()
-    h.spin_until(lambda: len(box) >= 400, 60.0, "400 samples")
+    h.spin_until(lambda: len(box) >= 400, 60.0, '400 samples')
     node.stop()
     stamps = _stamps(box)
     steps = [b - a for a, b in zip(stamps, stamps[1:])]
@@ -237,107 +238,108 @@ def test_real_time_loop_wall_clock_stamps(h):
 
 
 def test_publish_clock_sim_time_from_zero_and_real_time_factor(h):
-    node = h.rig("publish_clock:=true", "real_time_factor:=3.0", "publish_ground_truth:=false")
-    clock = h.listen("/clock", Clock)
-    p_a = h.listen("/sensors/p_a", FluidPressure)
-    h.wait_matched(node, ["/clock", "sensors/p_a"])
+    node = h.rig('publish_clock:=true', 'real_time_factor:=3.0', 'publish_ground_truth:=false')
+    clock = h.listen('/clock', Clock)
+    p_a = h.listen('/sensors/p_a', FluidPressure)
+    h.wait_matched(node, ['/clock', 'sensors/p_a'])
     node.start()
-    h.spin_until(lambda: len(clock) >= 10, 10.0, "/clock")
+    h.spin_until(lambda: len(clock) >= 10, 10.0, '/clock')
     k0 = node.tick_count
-    h.spin_until(lambda: node.tick_count >= k0 + 300, 10.0, "300 more ticks")
+    h.spin_until(lambda: node.tick_count >= k0 + 300, 10.0, '300 more ticks')
     node.stop()
     h.spin_until(lambda: ns_from_stamp(clock[-1].clock) == node.stamp_ns(node.tick_count),
-                 5.0, "the last /clock")
+                 5.0, 'the last /clock')
     ticks = [ns_from_stamp(c.clock) for c in clock]
     assert ticks[0] == 0                                                # sim time starts at 0
     assert all(b > a and (b - a) % PERIOD == 0 for a, b in zip(ticks, ticks[1:]))
-    # The achieved speed (~3x) is a timing figure: benchmarks/bench_node.py measures it, not a test.
+    # The achieved speed (~3x) is a timing figure: benchmarks/bench_node.py measures it.
     stamps = _stamps(p_a)
     assert stamps[0] < 1_000_000_000 and all(s % PERIOD == 0 for s in stamps)
 
 
 def test_diagnostics_from_the_running_node(h):
-    node = h.rig("publish_clock:=true", "real_time_factor:=1.0", "scenario:=paper")
-    diags = h.listen("/diagnostics", DiagnosticArray)
+    node = h.rig('publish_clock:=true', 'real_time_factor:=1.0', 'scenario:=paper')
+    diags = h.listen('/diagnostics', DiagnosticArray)
     node.start()
-    h.spin_until(lambda: len(diags) >= 2, 6.0, "two /diagnostics messages")
+    h.spin_until(lambda: len(diags) >= 2, 6.0, 'two /diagnostics messages')
     node.stop()
     statuses = {st.name: st for st in diags[-1].status}
-    assert list(statuses) == ["/hydro_rig: emulator", "/hydro_rig: commands",
-                              "/hydro_rig: timing"]      # diagnostic_updater: '<node>: <task>'
-    assert all(st.hardware_id == "hydro_rig_sim" for st in statuses.values())
-    emu = {kv.key: kv.value for kv in statuses["/hydro_rig: emulator"].values}
-    cmd = {kv.key: kv.value for kv in statuses["/hydro_rig: commands"].values}
-    timing = {kv.key: kv.value for kv in statuses["/hydro_rig: timing"].values}
-    assert statuses["/hydro_rig: emulator"].level == DiagnosticStatus.OK
-    ticks = int(emu["ticks"])
-    assert ticks >= 1 and float(emu["emulator_time_s"]) == pytest.approx(ticks * 1e-3)
-    assert emu["contact"] in ("FREE", "CAP_0", "CAP_L") and emu["scenario"] == "paper"
-    assert emu["rmw"] == rclpy.get_rmw_implementation_identifier()
-    assert cmd["prv_command_age_s"] == "never" and cmd["bdcv_command_age_s"] == "never"
-    assert cmd["prv_source"] == "scenario" and cmd["bdcv_source"] == "scenario"
-    assert statuses["/hydro_rig: commands"].level == DiagnosticStatus.OK
-    assert 0 < int(timing["lag_samples_total"]) <= node.lag_stats.count
-    assert int(timing["ticks_missed"]) <= int(timing["lag_samples_total"])
-    assert timing["real_time_factor_target"] == "1"
+    assert list(statuses) == ['/hydro_rig: emulator', '/hydro_rig: commands',
+                              '/hydro_rig: timing']      # diagnostic_updater: '<node>: <task>'
+    assert all(st.hardware_id == 'hydro_rig_sim' for st in statuses.values())
+    emu = {kv.key: kv.value for kv in statuses['/hydro_rig: emulator'].values}
+    cmd = {kv.key: kv.value for kv in statuses['/hydro_rig: commands'].values}
+    timing = {kv.key: kv.value for kv in statuses['/hydro_rig: timing'].values}
+    assert statuses['/hydro_rig: emulator'].level == DiagnosticStatus.OK
+    ticks = int(emu['ticks'])
+    assert ticks >= 1 and float(emu['emulator_time_s']) == pytest.approx(ticks * 1e-3)
+    assert emu['contact'] in ('FREE', 'CAP_0', 'CAP_L') and emu['scenario'] == 'paper'
+    assert emu['rmw'] == rclpy.get_rmw_implementation_identifier()
+    assert cmd['prv_command_age_s'] == 'never' and cmd['bdcv_command_age_s'] == 'never'
+    assert cmd['prv_source'] == 'scenario' and cmd['bdcv_source'] == 'scenario'
+    assert statuses['/hydro_rig: commands'].level == DiagnosticStatus.OK
+    assert 0 < int(timing['lag_samples_total']) <= node.lag_stats.count
+    assert int(timing['ticks_missed']) <= int(timing['lag_samples_total'])
+    assert timing['real_time_factor_target'] == '1'
 
 
 # ------------------------------------------------------------------ commands
-@pytest.mark.parametrize("qos", [RELIABLE, BEST_EFFORT], ids=["reliable", "best_effort"])
+@pytest.mark.parametrize('qos', [RELIABLE, BEST_EFFORT], ids=['reliable', 'best_effort'])
 def test_p_prv_follows_a_prv_command(h, qos):
-    node = h.rig("prv.initial_setpoint:=0.0", "seed:=4")
-    truth = h.listen("/ground_truth/p_prv", FluidPressure)
-    sensor = h.listen("/sensors/p_prv", FluidPressure)
-    h.wait_matched(node, ["ground_truth/p_prv", "sensors/p_prv"])
-    h.step(node, 20, "/ground_truth/p_prv")
+    node = h.rig('prv.initial_setpoint:=0.0', 'seed:=4')
+    truth = h.listen('/ground_truth/p_prv', FluidPressure)
+    sensor = h.listen('/sensors/p_prv', FluidPressure)
+    h.wait_matched(node, ['ground_truth/p_prv', 'sensors/p_prv'])
+    h.step(node, 20, '/ground_truth/p_prv')
     assert truth[-1].fluid_pressure == pytest.approx(AMBIENT, abs=1.0)
-    pub = h.probe.create_publisher(Float64, "prv/command", qos)
-    _publish_until(h, pub, 2.0e6, lambda: node.command("prv") == 2.0e6, "the command")
-    h.step(node, 250, "/ground_truth/p_prv")       # 12 PRV time constants
+    pub = h.probe.create_publisher(Float64, 'prv/command', qos)
+    _publish_until(h, pub, 2.0e6, lambda: node.command('prv') == 2.0e6, 'the command')
+    h.step(node, 250, '/ground_truth/p_prv')       # 12 PRV time constants
     assert truth[-1].fluid_pressure == pytest.approx(2.0e6 + AMBIENT, rel=2e-3)
     assert sensor[-1].fluid_pressure == pytest.approx(2.0e6 + AMBIENT, abs=6 * 15250.0)
     assert sensor[-1].variance == pytest.approx(15250.0 ** 2)
-    assert [p.fluid_pressure for p in truth[20:40]] == sorted(p.fluid_pressure for p in truth[20:40])
+    rising = [p.fluid_pressure for p in truth[20:40]]
+    assert rising == sorted(rising)
 
 
 def test_piston_stops_for_zero_and_reverses_for_negative_bdcv(h):
-    node = h.rig("prv.initial_setpoint:=1.1e6", "bdcv.initial_command:=1.0")
-    piston = h.listen("/ground_truth/piston", JointState)
-    h.wait_matched(node, ["ground_truth/piston"])
-    pub = h.probe.create_publisher(Float64, "bdcv/command", RELIABLE)
-    h.step(node, 300, "/ground_truth/piston", batch=10)
+    node = h.rig('prv.initial_setpoint:=1.1e6', 'bdcv.initial_command:=1.0')
+    piston = h.listen('/ground_truth/piston', JointState)
+    h.wait_matched(node, ['ground_truth/piston'])
+    pub = h.probe.create_publisher(Float64, 'bdcv/command', RELIABLE)
+    h.step(node, 300, '/ground_truth/piston', batch=10)
     assert piston[-1].velocity[0] < -0.05                    # +1: supply -> A, towards x = 0
     x_moving = piston[-1].position[0]
-    _publish_until(h, pub, 0.0, lambda: node.command("bdcv") == 0.0, "bdcv 0")
-    h.step(node, 300, "/ground_truth/piston")
+    _publish_until(h, pub, 0.0, lambda: node.command('bdcv') == 0.0, 'bdcv 0')
+    h.step(node, 300, '/ground_truth/piston')
     assert abs(piston[-1].velocity[0]) < 1e-3                # ports shut: piston stops
     x_stopped = piston[-1].position[0]
     assert 0.0 < x_stopped < x_moving
-    h.step(node, 100, "/ground_truth/piston")
+    h.step(node, 100, '/ground_truth/piston')
     assert abs(piston[-1].position[0] - x_stopped) < 1e-4
-    _publish_until(h, pub, -1.0, lambda: node.command("bdcv") == -1.0, "bdcv -1")
-    h.step(node, 300, "/ground_truth/piston")
+    _publish_until(h, pub, -1.0, lambda: node.command('bdcv') == -1.0, 'bdcv -1')
+    h.step(node, 300, '/ground_truth/piston')
     assert piston[-1].velocity[0] > 0.02                     # reversed: towards x = L
     assert piston[-1].position[0] > x_stopped
 
 
-@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+@pytest.mark.parametrize('bad', [math.nan, math.inf, -math.inf])
 def test_non_finite_commands_are_ignored(h, bad):
     """After NaN/inf the run is sample-for-sample the run without it."""
     runs = []
     for with_bad in (True, False):
-        node = h.rig("prv.initial_setpoint:=1.1e6", "seed:=9", ns=f"/run{int(with_bad)}")
-        topic = f"/run{int(with_bad)}/ground_truth/piston"
+        node = h.rig('prv.initial_setpoint:=1.1e6', 'seed:=9', ns=f'/run{int(with_bad)}')
+        topic = f'/run{int(with_bad)}/ground_truth/piston'
         box = h.listen(topic, JointState)
-        h.wait_matched(node, ["ground_truth/piston"])
-        pub = h.probe.create_publisher(Float64, f"/run{int(with_bad)}/bdcv/command", RELIABLE)
-        _publish_until(h, pub, 0.5, lambda: node.command("bdcv") == 0.5, "bdcv 0.5")
+        h.wait_matched(node, ['ground_truth/piston'])
+        pub = h.probe.create_publisher(Float64, f'/run{int(with_bad)}/bdcv/command', RELIABLE)
+        _publish_until(h, pub, 0.5, lambda: node.command('bdcv') == 0.5, 'bdcv 0.5')
         h.step(node, 50, topic)
         if with_bad:
             for _ in range(5):
                 pub.publish(Float64(data=bad))
-            h.spin_until(lambda: node.command_counts["bdcv"]["refused"] >= 5, what="5 NaNs")
-            assert node.command("bdcv") == 0.5                 # last valid command in force
+            h.spin_until(lambda: node.command_counts['bdcv']['refused'] >= 5, what='5 NaNs')
+            assert node.command('bdcv') == 0.5                 # last valid command in force
         h.step(node, 100, topic)
         runs.append([(m.position[0], m.velocity[0], m.effort[0]) for m in box])
     assert runs[0] == runs[1]
@@ -346,34 +348,34 @@ def test_non_finite_commands_are_ignored(h, bad):
 
 def test_out_of_range_command_is_clamped(h):
     node = h.rig()
-    pub = h.probe.create_publisher(Float64, "bdcv/command", RELIABLE)
-    _publish_until(h, pub, 7.0, lambda: node.command_counts["bdcv"]["clamped"] > 0, "clamp")
-    assert node.command("bdcv") == 1.0
+    pub = h.probe.create_publisher(Float64, 'bdcv/command', RELIABLE)
+    _publish_until(h, pub, 7.0, lambda: node.command_counts['bdcv']['clamped'] > 0, 'clamp')
+    assert node.command('bdcv') == 1.0
     node.step(1)
     assert node.emulator.bdcv_command == 1.0
 
 
 # ------------------------------------------------------------------ reset
 def test_reset_service(h):
-    node = h.rig("scenario:=paper", "seed:=2")
-    piston = h.listen("/ground_truth/piston", JointState)
-    p_a = h.listen("/sensors/p_a", FluidPressure)
-    h.wait_matched(node, ["ground_truth/piston", "sensors/p_a"])
-    pub = h.probe.create_publisher(Float64, "prv/command", RELIABLE)
-    h.step(node, 400, "/ground_truth/piston")
-    _publish_until(h, pub, 5.0e5, lambda: node.command("prv") == 5.0e5, "prv command")
-    h.step(node, 10, "/ground_truth/piston")
+    node = h.rig('scenario:=paper', 'seed:=2')
+    piston = h.listen('/ground_truth/piston', JointState)
+    p_a = h.listen('/sensors/p_a', FluidPressure)
+    h.wait_matched(node, ['ground_truth/piston', 'sensors/p_a'])
+    pub = h.probe.create_publisher(Float64, 'prv/command', RELIABLE)
+    h.step(node, 400, '/ground_truth/piston')
+    _publish_until(h, pub, 5.0e5, lambda: node.command('prv') == 5.0e5, 'prv command')
+    h.step(node, 10, '/ground_truth/piston')
     assert piston[-1].position[0] < 0.15                     # stroked
     first_sensor = p_a[0].fluid_pressure
-    client = h.probe.create_client(Trigger, "reset")
-    h.spin_until(client.service_is_ready, what="reset service")
+    client = h.probe.create_client(Trigger, 'reset')
+    h.spin_until(client.service_is_ready, what='reset service')
     response = h.call(client.call_async(Trigger.Request()))
-    assert response.success and "reset" in response.message
+    assert response.success and 'reset' in response.message
     assert node.emulator.prv_setpoint == 0.0                    # default command ...
     before = len(piston)
-    h.step(node, 1, "/ground_truth/piston")
+    h.step(node, 1, '/ground_truth/piston')
     assert node.emulator.prv_setpoint == pytest.approx(1.1e6)   # ... then the scenario again
-    h.spin_until(lambda: len(p_a) >= before + 1, what="sensor sample")
+    h.spin_until(lambda: len(p_a) >= before + 1, what='sensor sample')
     after = piston[-1]
     assert after.position[0] == pytest.approx(0.2, abs=1e-6)  # initial state x = L
     assert p_a[before].fluid_pressure == first_sensor          # same seeded noise again
@@ -384,125 +386,125 @@ def test_reset_service(h):
 # ------------------------------------------------------------------ parameters
 def _set(h, node_name, *params):
     client = AsyncParameterClient(h.probe, node_name)
-    h.spin_until(lambda: client.services_are_ready(), what="parameter services")
+    h.spin_until(lambda: client.services_are_ready(), what='parameter services')
     return h.call(client.set_parameters(list(params))).results
 
 
 def test_parameters_declared_with_descriptors(h):
     node = h.rig()
     for name, unit, *_rest in RigParameters.describe():
-        d = node.describe_parameter(f"plant.{name}")
+        d = node.describe_parameter(f'plant.{name}')
         assert unit in d.description and d.description
-        assert node.get_parameter(f"plant.{name}").value == getattr(RigParameters.defaults(), name)
-    assert node.describe_parameter("plant.m").read_only
-    assert not node.describe_parameter("plant.tau_prv").read_only
-    assert node.describe_parameter("plant.m").floating_point_range[0].from_value == 0.0
-    d = node.describe_parameter("sensors.p_a.decimation")
+        assert node.get_parameter(f'plant.{name}').value == getattr(RigParameters.defaults(), name)
+    assert node.describe_parameter('plant.m').read_only
+    assert not node.describe_parameter('plant.tau_prv').read_only
+    assert node.describe_parameter('plant.m').floating_point_range[0].from_value == 0.0
+    d = node.describe_parameter('sensors.p_a.decimation')
     assert d.integer_range[0].from_value == 1 and not d.read_only
-    for name in ("sample_rate_hz", "ambient_pressure", "seed", "publish_ground_truth",
-                 "publish_clock", "real_time_factor", "scenario", "prv.initial_setpoint",
-                 "bdcv.initial_command", "status_period"):
+    for name in ('sample_rate_hz', 'ambient_pressure', 'seed', 'publish_ground_truth',
+                 'publish_clock', 'real_time_factor', 'scenario', 'prv.initial_setpoint',
+                 'bdcv.initial_command', 'status_period'):
         assert node.describe_parameter(name).description, name
-    assert node.get_parameter("bdcv.initial_command").value == 1.0
-    assert node.get_parameter("ambient_pressure").value == AMBIENT
+    assert node.get_parameter('bdcv.initial_command').value == 1.0
+    assert node.get_parameter('ambient_pressure').value == AMBIENT
 
 
 def test_run_time_parameter_changes(h):
-    node = h.rig("seed:=3")
-    p_a = h.listen("/sensors/p_a", FluidPressure)
-    h.wait_matched(node, ["sensors/p_a"])
+    node = h.rig('seed:=3')
+    p_a = h.listen('/sensors/p_a', FluidPressure)
+    h.wait_matched(node, ['sensors/p_a'])
     # bad value: refused with a reason, nothing changes
-    (r,) = _set(h, "hydro_rig", Parameter("plant.tau_prv", value=-0.01))
-    assert not r.successful and "tau_prv" in r.reason
-    assert node.get_parameter("plant.tau_prv").value == RigParameters.defaults().tau_prv
+    (r,) = _set(h, 'hydro_rig', Parameter('plant.tau_prv', value=-0.01))
+    assert not r.successful and 'tau_prv' in r.reason
+    assert node.get_parameter('plant.tau_prv').value == RigParameters.defaults().tau_prv
     assert node.emulator.rig.params.tau_prv == RigParameters.defaults().tau_prv
     # a cross-field rule of the core (range_max > range_min): refused, nothing changes
-    (r,) = _set(h, "hydro_rig", Parameter("sensors.p_a.range_max", value=-2.0e5))
-    assert not r.successful and "range_max" in r.reason
+    (r,) = _set(h, 'hydro_rig', Parameter('sensors.p_a.range_max', value=-2.0e5))
+    assert not r.successful and 'range_max' in r.reason
     # geometry is read-only at run time
-    (r,) = _set(h, "hydro_rig", Parameter("plant.m", value=30.0))
-    assert not r.successful and "read-only" in r.reason
-    assert node.get_parameter("plant.m").value == 20.0
-    (r,) = _set(h, "hydro_rig", Parameter("sample_rate_hz", value=2000.0))
+    (r,) = _set(h, 'hydro_rig', Parameter('plant.m', value=30.0))
+    assert not r.successful and 'read-only' in r.reason
+    assert node.get_parameter('plant.m').value == 20.0
+    (r,) = _set(h, 'hydro_rig', Parameter('sample_rate_hz', value=2000.0))
     assert not r.successful
     # atomic: one bad value in a batch refuses the whole batch
-    client = AsyncParameterClient(h.probe, "hydro_rig")
+    client = AsyncParameterClient(h.probe, 'hydro_rig')
     r = h.call(client.set_parameters_atomically([
-        Parameter("plant.tau_spool", value=0.01),
-        Parameter("sensors.p_a.noise_sigma", value=-1.0)])).result
-    assert not r.successful and "sensors.p_a.noise_sigma" in r.reason
+        Parameter('plant.tau_spool', value=0.01),
+        Parameter('sensors.p_a.noise_sigma', value=-1.0)])).result
+    assert not r.successful and 'sensors.p_a.noise_sigma' in r.reason
     assert node.emulator.rig.params.tau_spool == RigParameters.defaults().tau_spool
-    assert node.get_parameter("plant.tau_spool").value == RigParameters.defaults().tau_spool
+    assert node.get_parameter('plant.tau_spool').value == RigParameters.defaults().tau_spool
     # valves and sensors change live
-    (r,) = _set(h, "hydro_rig", Parameter("plant.tau_prv", value=0.05))
+    (r,) = _set(h, 'hydro_rig', Parameter('plant.tau_prv', value=0.05))
     assert r.successful and node.emulator.rig.params.tau_prv == 0.05
-    (r,) = _set(h, "hydro_rig", Parameter("sensors.p_a.noise_sigma", value=0.0))
+    (r,) = _set(h, 'hydro_rig', Parameter('sensors.p_a.noise_sigma', value=0.0))
     assert r.successful
-    (r,) = _set(h, "hydro_rig", Parameter("ambient_pressure", value=100000.0))
+    (r,) = _set(h, 'hydro_rig', Parameter('ambient_pressure', value=100000.0))
     assert r.successful
-    h.step(node, 1, "/sensors/p_a")
+    h.step(node, 1, '/sensors/p_a')
     assert p_a[-1].variance == 0.0
-    truth = node.last_sample.truth["p_a"]
+    truth = node.last_sample.truth['p_a']
     assert p_a[-1].fluid_pressure == pytest.approx(truth + 100000.0, abs=100.0)  # ADC step only
 
 
 def test_decimated_sensor_publishes_only_when_due(h):
-    node = h.rig("sensors.p_b.decimation:=4")
-    p_b = h.listen("/sensors/p_b", FluidPressure)
-    gt = h.listen("/ground_truth/p_b", FluidPressure)
-    h.wait_matched(node, ["sensors/p_b", "ground_truth/p_b"])
-    h.step(node, 40, "/ground_truth/p_b")
-    h.spin_until(lambda: len(p_b) >= 10, what="decimated samples")
+    node = h.rig('sensors.p_b.decimation:=4')
+    p_b = h.listen('/sensors/p_b', FluidPressure)
+    gt = h.listen('/ground_truth/p_b', FluidPressure)
+    h.wait_matched(node, ['sensors/p_b', 'ground_truth/p_b'])
+    h.step(node, 40, '/ground_truth/p_b')
+    h.spin_until(lambda: len(p_b) >= 10, what='decimated samples')
     assert len(p_b) == 10 and len(gt) == 40
     assert _stamps(p_b) == [node.stamp_ns(k) for k in range(4, 41, 4)]
 
 
-@pytest.mark.parametrize("param, message", [
-    ("plant.m:=-1.0", "plant.m: must be > 0"),
-    ("plant.m:=abc", "plant.m: must be of type double"),
-    ("plant.mass:=1.0", "plant.mass: unknown parameter"),
-    ("sensors.q_a.decimation:=0", "sensors.q_a.decimation:"),
-    ("sample_rate_hz:=3000.0", "sample_rate_hz:"),
-    ("real_time_factor:=5.0", "real_time_factor: must be 1.0 unless publish_clock"),
-    ("scenario:=/nonexistent.yaml", "scenario:"),
-    ("smaple_rate_hz:=500.0", "smaple_rate_hz: unknown parameter; did you mean sample_rate_hz"),
-    ("status_period:=0.001", "status_period: must be 0 (off) or >= 0.01"),
-    ("ambient_pressure:=1e9", "ambient_pressure: must be within"),
-    ("qos_overrides./sensors/p_a.publisher.depth:=-1",
-     "qos_overrides./sensors/p_a.publisher.depth: must be an integer"),
-    ("qos_overrides./sensors/pa.publisher.depth:=5", "qos_overrides./sensors/pa.publisher.depth"),
-    ("qos_overrides./sensors/p_a.publisher.reliability:=bogus",
-     "qos_overrides./sensors/p_a.publisher.reliability: must be one of"),
-    ("plant.m:=1e-300", "plant.m: 1e-300 refused"),
+@pytest.mark.parametrize('param, message', [
+    ('plant.m:=-1.0', 'plant.m: must be > 0'),
+    ('plant.m:=abc', 'plant.m: must be of type double'),
+    ('plant.mass:=1.0', 'plant.mass: unknown parameter'),
+    ('sensors.q_a.decimation:=0', 'sensors.q_a.decimation:'),
+    ('sample_rate_hz:=3000.0', 'sample_rate_hz:'),
+    ('real_time_factor:=5.0', 'real_time_factor: must be 1.0 unless publish_clock'),
+    ('scenario:=/nonexistent.yaml', 'scenario:'),
+    ('smaple_rate_hz:=500.0', 'smaple_rate_hz: unknown parameter; did you mean sample_rate_hz'),
+    ('status_period:=0.001', 'status_period: must be 0 (off) or >= 0.01'),
+    ('ambient_pressure:=1e9', 'ambient_pressure: must be within'),
+    ('qos_overrides./sensors/p_a.publisher.depth:=-1',
+     'qos_overrides./sensors/p_a.publisher.depth: must be an integer'),
+    ('qos_overrides./sensors/pa.publisher.depth:=5', 'qos_overrides./sensors/pa.publisher.depth'),
+    ('qos_overrides./sensors/p_a.publisher.reliability:=bogus',
+     'qos_overrides./sensors/p_a.publisher.reliability: must be one of'),
+    ('plant.m:=1e-300', 'plant.m: 1e-300 refused'),
 ])
 def test_bad_start_up_parameter_raises_one_line_error(h, param, message):
     with pytest.raises(ParameterError) as info:
         h.rig(param)
     assert str(info.value).startswith(message)
-    assert "\n" not in str(info.value)
+    assert '\n' not in str(info.value)
 
 
 def test_integer_for_double_is_accepted_at_start_up(h):
-    node = h.rig("plant.m:=25", "ambient_pressure:=100000")
-    assert node.get_parameter("plant.m").value == 25.0
+    node = h.rig('plant.m:=25', 'ambient_pressure:=100000')
+    assert node.get_parameter('plant.m').value == 25.0
     assert node.emulator.rig.params.m == 25.0
 
 
 def test_ground_truth_can_be_switched_live(h):
-    node = h.rig("publish_ground_truth:=false")
-    sensor = h.listen("/sensors/p_a", FluidPressure)
-    truth = h.listen("/ground_truth/p_a", FluidPressure)
-    h.wait_matched(node, ["sensors/p_a"])
-    h.step(node, 5, "/sensors/p_a")
-    assert "ground_truth/p_a" not in node.publisher_topics and not truth
-    (r,) = _set(h, "hydro_rig", Parameter("publish_ground_truth", value=True))
+    node = h.rig('publish_ground_truth:=false')
+    sensor = h.listen('/sensors/p_a', FluidPressure)
+    truth = h.listen('/ground_truth/p_a', FluidPressure)
+    h.wait_matched(node, ['sensors/p_a'])
+    h.step(node, 5, '/sensors/p_a')
+    assert 'ground_truth/p_a' not in node.publisher_topics and not truth
+    (r,) = _set(h, 'hydro_rig', Parameter('publish_ground_truth', value=True))
     assert r.successful
-    h.wait_matched(node, ["ground_truth/p_a"])
-    h.step(node, 5, "/ground_truth/p_a")
+    h.wait_matched(node, ['ground_truth/p_a'])
+    h.step(node, 5, '/ground_truth/p_a')
     assert _stamps(truth) == _stamps(sensor)[5:]
-    (r,) = _set(h, "hydro_rig", Parameter("publish_ground_truth", value=False))
+    (r,) = _set(h, 'hydro_rig', Parameter('publish_ground_truth', value=False))
     assert r.successful
-    h.step(node, 5, "/sensors/p_a")
+    h.step(node, 5, '/sensors/p_a')
     assert len(truth) == 5
 
 
@@ -512,20 +514,20 @@ def test_a_dying_tick_loop_is_reported(h, monkeypatch):
     node.on_fatal = calls.append
 
     def broken():
-        raise RuntimeError("boom")
-    monkeypatch.setattr(node.emulator, "tick", broken)
+        raise RuntimeError('boom')
+    monkeypatch.setattr(node.emulator, 'tick', broken)
     node.start()
-    h.spin_until(lambda: calls, 5.0, "on_fatal")
+    h.spin_until(lambda: calls, 5.0, 'on_fatal')
     assert isinstance(node.tick_error, RuntimeError) and calls == [node.tick_error]
 
 
 def test_recording_parameter_file_deepens_every_sample_publisher(h):
     """config/recording.yaml: standard qos_overrides give every sample topic depth 1000."""
-    path = Path(__file__).resolve().parents[1] / "config" / "recording.yaml"
-    node = HydroRigNode(context=h.ctx, cli_args=["--ros-args", "--params-file", str(path)])
+    path = Path(__file__).resolve().parents[1] / 'config' / 'recording.yaml'
+    node = HydroRigNode(context=h.ctx, cli_args=['--ros-args', '--params-file', str(path)])
     h.nodes.append(node)
-    samples = [t for t in TOPICS if t.direction == "pub" and t.name.split("/")[0]
-               in ("sensors", "ground_truth")]
+    samples = [t for t in TOPICS if t.direction == 'pub' and t.name.split('/')[0]
+               in ('sensors', 'ground_truth')]
     assert len(samples) == 11
     for topic in samples:
         qos = node.publisher(topic.name).qos_profile      # discovery does not carry the depth
@@ -533,42 +535,42 @@ def test_recording_parameter_file_deepens_every_sample_publisher(h):
 
 
 def test_lowering_p_prv_max_live_re_clamps_the_setpoint_in_force(h):
-    node = h.rig("prv.initial_setpoint:=5.0e6")
-    truth = h.listen("/ground_truth/p_prv", FluidPressure)
-    h.wait_matched(node, ["ground_truth/p_prv"])
+    node = h.rig('prv.initial_setpoint:=5.0e6')
+    truth = h.listen('/ground_truth/p_prv', FluidPressure)
+    h.wait_matched(node, ['ground_truth/p_prv'])
     assert node.emulator.prv_setpoint == 5.0e6
-    (r,) = _set(h, "hydro_rig", Parameter("plant.p_prv_max", value=2.0e6))
+    (r,) = _set(h, 'hydro_rig', Parameter('plant.p_prv_max', value=2.0e6))
     assert r.successful
     assert node.emulator.prv_setpoint == 2.0e6        # the command in force, not only new ones
-    h.step(node, 400, "/ground_truth/p_prv")         # 20 PRV time constants
+    h.step(node, 400, '/ground_truth/p_prv')         # 20 PRV time constants
     assert truth[-1].fluid_pressure == pytest.approx(2.0e6 + AMBIENT, rel=2e-3)
 
 
-@pytest.mark.parametrize("param", [
-    Parameter("sensors.p_a.quantization", value=5e-324),  # overflowed inside the core
-    Parameter("status_period", value=1e-9),               # a log line every tick
-    Parameter("ambient_pressure", value=-5.0),
+@pytest.mark.parametrize('param', [
+    Parameter('sensors.p_a.quantization', value=5e-324),  # overflowed inside the core
+    Parameter('status_period', value=1e-9),               # a log line every tick
+    Parameter('ambient_pressure', value=-5.0),
 ])
 def test_live_values_the_node_cannot_use_are_refused_and_ticking_goes_on(h, param):
     node = h.rig()
-    box = h.listen("/sensors/p_a", FluidPressure)
-    h.wait_matched(node, ["sensors/p_a"])
+    box = h.listen('/sensors/p_a', FluidPressure)
+    h.wait_matched(node, ['sensors/p_a'])
     before = node.config
-    (r,) = _set(h, "hydro_rig", param)
+    (r,) = _set(h, 'hydro_rig', param)
     assert not r.successful and param.name in r.reason
     assert node.config is before
-    h.step(node, 20, "/sensors/p_a")
+    h.step(node, 20, '/sensors/p_a')
     assert all(math.isfinite(m.fluid_pressure) for m in box)
 
 
 def test_every_live_change_is_one_snapshot_swap(h):
     """The tick thread reads (config, publishers) once per tick; a change swaps both at once."""
-    node = h.rig("publish_ground_truth:=false")
+    node = h.rig('publish_ground_truth:=false')
     old = node.config
-    (r,) = _set(h, "hydro_rig", Parameter("publish_ground_truth", value=True))
+    (r,) = _set(h, 'hydro_rig', Parameter('publish_ground_truth', value=True))
     assert r.successful
     new = node.config
     assert new is not old and new.publish_ground_truth and not old.publish_ground_truth
-    assert "ground_truth/piston" in node.publisher_topics      # created before the swap
+    assert 'ground_truth/piston' in node.publisher_topics      # created before the swap
     with pytest.raises(TypeError):
-        new.values["seed"] = 5                                  # snapshots are immutable
+        new.values['seed'] = 5                                  # snapshots are immutable

@@ -1,4 +1,5 @@
-"""The single mapping from an emulator TickSample to ROS 2 messages.
+"""
+The single mapping from an emulator TickSample to ROS 2 messages.
 
 Used by the live node and by the offline bag writer, so both produce identical
 messages for identical samples.  Pure functions: no node, no rclpy context,
@@ -38,7 +39,7 @@ _NS = 1_000_000_000
 DEFAULT_AMBIENT_PRESSURE = 101325.0  # Pa
 
 # Field kinds produced by the mapping.
-PRESSURE, FLOW, PISTON = "pressure", "flow", "piston"
+PRESSURE, FLOW, PISTON = 'pressure', 'flow', 'piston'
 
 
 def stamp_from_ns(stamp_ns: int) -> Time:
@@ -53,7 +54,8 @@ def ns_from_stamp(stamp: Time) -> int:
 
 def _tick_fields(sample: Any, ambient_pressure: float,
                  ground_truth: bool) -> Iterator[Tuple[str, str, str, tuple]]:
-    """THE mapping: ``(topic, kind, frame_id, values)`` per message of one tick.
+    """
+    Yield THE mapping: ``(topic, kind, frame_id, values)`` per message of one tick.
 
     pressure: values = (absolute Pa, variance Pa^2); flow: (m^3/s,);
     piston: (x m, v m/s, force N).
@@ -69,15 +71,15 @@ def _tick_fields(sample: Any, ambient_pressure: float,
     for name in FLOW_NAMES:
         value = sensors.get(name)
         if value is not None:
-            yield SENSOR_TOPICS[name], FLOW, "", (float(value),)
+            yield SENSOR_TOPICS[name], FLOW, '', (float(value),)
     if ground_truth:
         truth = sample.truth
         for name in PRESSURE_NAMES:
             yield GROUND_TRUTH_TOPICS[name], PRESSURE, name, (float(truth[name]) + ambient, 0.0)
         for name in FLOW_NAMES:
-            yield GROUND_TRUTH_TOPICS[name], FLOW, "", (float(truth[name]),)
-        yield (PISTON_TOPIC, PISTON, "",
-               (float(truth["x"]), float(truth["v"]), float(truth["force"])))
+            yield GROUND_TRUTH_TOPICS[name], FLOW, '', (float(truth[name]),)
+        yield (PISTON_TOPIC, PISTON, '',
+               (float(truth['x']), float(truth['v']), float(truth['force'])))
 
 
 # ------------------------------------------------------------ message objects
@@ -94,7 +96,8 @@ def piston_state(stamp: Time, x: float, v: float, force: float) -> JointState:
 
 def tick_messages(sample: Any, stamp_ns: int, ambient_pressure: float = DEFAULT_AMBIENT_PRESSURE,
                   ground_truth: bool = True) -> List[Tuple[str, Any]]:
-    """Messages for one emulator tick, as ``[(relative_topic, msg), ...]``.
+    """
+    Messages for one emulator tick, as ``[(relative_topic, msg), ...]``.
 
     ``sample`` is a hydro_rig_sim.emulator.TickSample (``.sensors``, ``.variances``,
     ``.truth``); ``stamp_ns`` the header stamp in integer nanoseconds (the
@@ -118,32 +121,32 @@ def tick_messages(sample: Any, stamp_ns: int, ambient_pressure: float = DEFAULT_
 
 
 # --------------------------------------------------------------- CDR bytes
-_ENCAPSULATION = b"\x00\x01\x00\x00"   # CDR little endian, options 0
+_ENCAPSULATION = b'\x00\x01\x00\x00'   # CDR little endian, options 0
 
 
 def _pressure_struct(frame_id: str) -> struct.Struct:
     # payload: int32 sec, uint32 nanosec, uint32 len, chars+NUL, pad to 8, float64 x2
     n = len(frame_id.encode()) + 1
     pad = -(12 + n) % 8
-    return struct.Struct(f"<4siII{n}s{pad}xdd")
+    return struct.Struct(f'<4siII{n}s{pad}xdd')
 
 
 _PRESSURE_STRUCTS = {name: (_pressure_struct(name), name.encode(),
                             len(name.encode()) + 1) for name in PRESSURE_NAMES}
-_FLOAT64 = struct.Struct("<4sd")
+_FLOAT64 = struct.Struct('<4sd')
 # JointState: header (frame_id ''), name [piston], position/velocity/effort of length 1.
 _JOINT_NAME = PISTON_JOINT_NAME.encode()
 _JN = len(_JOINT_NAME) + 1
 _JOINT_STATE = struct.Struct(
-    f"<4siII1s3xII{_JN}s{-(24 + _JN) % 4}x"  # header, name count, string
-    + "I4xd" + "I4xd" + "I4xd")             # three float64[1] (count, pad to 8, value)
-_CLOCK = struct.Struct("<4siI")
+    f'<4siII1s3xII{_JN}s{-(24 + _JN) % 4}x'  # header, name count, string
+    + 'I4xd' + 'I4xd' + 'I4xd')             # three float64[1] (count, pad to 8, value)
+_CLOCK = struct.Struct('<4siI')
 
 
 def tick_messages_serialized(sample: Any, stamp_ns: int,
                              ambient_pressure: float = DEFAULT_AMBIENT_PRESSURE,
                              ground_truth: bool = True) -> List[Tuple[str, bytes]]:
-    """Same as tick_messages, but each message as its CDR bytes (see module doc)."""
+    """Return what tick_messages returns, each message as its CDR bytes (see module doc)."""
     sec, nanosec = divmod(int(stamp_ns), _NS)
     out: List[Tuple[str, bytes]] = []
     for topic, kind, frame_id, values in _tick_fields(sample, ambient_pressure, ground_truth):
@@ -153,7 +156,7 @@ def tick_messages_serialized(sample: Any, stamp_ns: int,
         elif kind == FLOW:
             data = _FLOAT64.pack(_ENCAPSULATION, values[0])
         else:
-            data = _JOINT_STATE.pack(_ENCAPSULATION, sec, nanosec, 1, b"", 1, _JN, _JOINT_NAME,
+            data = _JOINT_STATE.pack(_ENCAPSULATION, sec, nanosec, 1, b'', 1, _JN, _JOINT_NAME,
                                      1, values[0], 1, values[1], 1, values[2])
         out.append((topic, data))
     return out
@@ -166,7 +169,8 @@ def clock_serialized(stamp_ns: int) -> bytes:
 
 
 def cdr_matches_rmw() -> bool:
-    """True if tick_messages_serialized gives what the RMW's own serializer gives.
+    """
+    Tell whether tick_messages_serialized gives what the RMW's own serializer gives.
 
     Checked once at node start-up on a probe sample (same encapsulation, same length,
     deserializes to the same messages); otherwise the node publishes message objects.
@@ -181,7 +185,7 @@ def cdr_matches_rmw() -> bool:
     names = PRESSURE_NAMES + FLOW_NAMES
     probe = SimpleNamespace(index=7, stamp_ns=7_000_000, truth=values,
                             sensors={n: values[n] for n in names},
-                            variances={n: 4.0 for n in names})
+                            variances=dict.fromkeys(names, 4.0))
     stamp = 1_234_567_890_123_456_789
     try:
         for (_, msg), (_, data) in zip(tick_messages(probe, stamp, 101325.0, True),

@@ -1,4 +1,5 @@
-"""The node's ROS parameters as data: names, defaults, descriptors, validation.
+"""
+The node's ROS parameters as data: names, defaults, descriptors, validation.
 
 Single source of truth for the parameter names and descriptors of ``hydro_rig``
 and for ``config/rig.yaml`` (``render_parameter_file()``).  The plant and valve
@@ -13,28 +14,28 @@ No rclpy at import time (descriptors are built lazily), so docs/tools can use it
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 from typing import Any, Dict, List, Mapping, Optional, Tuple
 
 from hydro_rig_sim.constants import ATMOSPHERIC_PRESSURE
 from hydro_rig_sim.errors import ParameterError
 from hydro_rig_sim.model import RigParameters
-from hydro_rig_sim.sensors import SensorParameters, default_sensor_parameters
+from hydro_rig_sim.sensors import default_sensor_parameters, SensorParameters
 
 from .topics import SENSOR_NAMES
 
-PLANT_PREFIX = "plant."
-SENSOR_PREFIX = "sensors."
+PLANT_PREFIX = 'plant.'
+SENSOR_PREFIX = 'sensors.'
 INF = math.inf
 
 # ROS-side ranges of the plant parameters come from RigParameters.ranges() (descriptor
 # FloatingPointRange, inclusive ends); RigParameters.validate() stays the authority
 # (open ends such as "> 0", cross-field rules).
 _SENSOR_RANGES: Dict[str, Tuple[float, float]] = {
-    "noise_sigma": (0.0, INF),
-    "quantization": (0.0, INF),
-    "bandwidth_hz": (0.0, INF),
+    'noise_sigma': (0.0, INF),
+    'quantization': (0.0, INF),
+    'bandwidth_hz': (0.0, INF),
 }
 DECIMATION_MAX = 1_000_000
 #: Ambient pressure range [Pa] (Everest summit ~3.4e4 Pa; a pressurised room ~1.1e5 Pa).
@@ -50,62 +51,62 @@ class ParamSpec:
     description: str           # with unit (and paper symbol)
     read_only: bool
     group: str                 # "node" | "plant" | "sensor"
-    field: str = ""            # RigParameters / SensorParameters field
-    sensor: str = ""           # sensor name for group "sensor"
-    range: Optional[Tuple[float, float]] = None   # inclusive (from, to); ints for int params
-    constraints: str = ""      # additional_constraints text
+    field: str = ''            # RigParameters / SensorParameters field
+    sensor: str = ''           # sensor name for group "sensor"
+    range: Optional[Tuple[float, float]] = None  # noqa: A003 - inclusive (from, to)
+    constraints: str = ''      # additional_constraints text
     min_nonzero: float = 0.0   # > 0: values in (0, min_nonzero) are refused (0 = off)
 
     @property
     def type_name(self) -> str:
-        return {bool: "bool", int: "integer", float: "double", str: "string"}[type(self.default)]
+        return {bool: 'bool', int: 'integer', float: 'double', str: 'string'}[type(self.default)]
 
 
 def _node_specs() -> List[ParamSpec]:
     return [
-        ParamSpec("sample_rate_hz", 1000.0,
-                  "tick / sample rate of the emulator and of every sensors/* and ground_truth/* "
-                  "topic [Hz]; 1e9/sample_rate_hz must be a whole number of ns", True, "node",
+        ParamSpec('sample_rate_hz', 1000.0,
+                  'tick / sample rate of the emulator and of every sensors/* and ground_truth/* '
+                  'topic [Hz]; 1e9/sample_rate_hz must be a whole number of ns', True, 'node',
                   range=(1.0, 100000.0)),
-        ParamSpec("ambient_pressure", ATMOSPHERIC_PRESSURE,
+        ParamSpec('ambient_pressure', ATMOSPHERIC_PRESSURE,
                   "ambient (atmospheric) pressure added to the core's gauge pressures on "
-                  "FluidPressure topics, which are absolute [Pa]; 3e4..1.2e5 (Everest summit "
-                  "~3.4e4, a pressurised lab ~1.1e5)", False, "node",
+                  'FluidPressure topics, which are absolute [Pa]; 3e4..1.2e5 (Everest summit '
+                  '~3.4e4, a pressurised lab ~1.1e5)', False, 'node',
                   range=AMBIENT_PRESSURE_RANGE),
-        ParamSpec("seed", 0, "seed of the sensor noise generators (same seed, same noise) [-]",
-                  True, "node", range=(0, 2 ** 31 - 1)),
-        ParamSpec("publish_ground_truth", True,
-                  "publish ground_truth/* (true plant state) besides sensors/* [bool]",
-                  False, "node"),
-        ParamSpec("publish_clock", False,
-                  "publish /clock: simulation time starting at 0, stamps in simulation time, "
-                  "paced by real_time_factor; false = wall-clock pacing, stamps = node clock "
-                  "at start + k/sample_rate_hz [bool]", True, "node"),
-        ParamSpec("real_time_factor", 1.0,
-                  "simulation speed relative to wall clock with publish_clock: 1 = real time, "
-                  "10 = ten times faster, 0 = as fast as possible; must be 1 without "
-                  "publish_clock [-]", True, "node", range=(0.0, 1000.0)),
-        ParamSpec("scenario", "",
+        ParamSpec('seed', 0, 'seed of the sensor noise generators (same seed, same noise) [-]',
+                  True, 'node', range=(0, 2 ** 31 - 1)),
+        ParamSpec('publish_ground_truth', True,
+                  'publish ground_truth/* (true plant state) besides sensors/* [bool]',
+                  False, 'node'),
+        ParamSpec('publish_clock', False,
+                  'publish /clock: simulation time starting at 0, stamps in simulation time, '
+                  'paced by real_time_factor; false = wall-clock pacing, stamps = node clock '
+                  'at start + k/sample_rate_hz [bool]', True, 'node'),
+        ParamSpec('real_time_factor', 1.0,
+                  'simulation speed relative to wall clock with publish_clock: 1 = real time, '
+                  '10 = ten times faster, 0 = as fast as possible; must be 1 without '
+                  'publish_clock [-]', True, 'node', range=(0.0, 1000.0)),
+        ParamSpec('scenario', '',
                   "command profile played from start/reset: built-in name ('paper', "
                   "'reversal'), a scenario YAML path, or '' for none; a topic command takes "
-                  "over its input [-]", True, "node"),
-        ParamSpec("prv.initial_setpoint", 0.0,
-                  "PRV outlet pressure setpoint at start/reset without a scenario, gauge "
-                  "[Pa] (P_PRV demand); 0..plant.p_prv_max", True, "node",
+                  'over its input [-]', True, 'node'),
+        ParamSpec('prv.initial_setpoint', 0.0,
+                  'PRV outlet pressure setpoint at start/reset without a scenario, gauge '
+                  '[Pa] (P_PRV demand); 0..plant.p_prv_max', True, 'node',
                   range=(0.0, INF)),
-        ParamSpec("bdcv.initial_command", 1.0,
-                  "BDCV spool command at start/reset without a scenario [-] (+1: supply->A, "
-                  "B->tank; -1: reversed; 0: closed)", True, "node", range=(-1.0, 1.0)),
-        ParamSpec("realtime_priority", 0,
-                  "SCHED_FIFO priority of the tick thread (1..99; needs CAP_SYS_NICE or an "
-                  "rtprio limit, else a warning and normal scheduling); 0 = normal scheduling. "
-                  "Ignored when real_time_factor is 0 [-]", True, "node", range=(0, 99)),
-        ParamSpec("status_period", 0.0,
-                  "period of the one-line status log (sim time, x, P_A, P_B [bar gauge], "
-                  "contact, real-time factor) [s]; 0 = off, else 0.01..3600 (at most 100 "
-                  "lines/s: a log flood into an undrained stderr pipe freezes the process)",
-                  False, "node", range=(0.0, 3600.0), min_nonzero=STATUS_PERIOD_MIN,
-                  constraints="0 (off) or >= 0.01 s"),
+        ParamSpec('bdcv.initial_command', 1.0,
+                  'BDCV spool command at start/reset without a scenario [-] (+1: supply->A, '
+                  'B->tank; -1: reversed; 0: closed)', True, 'node', range=(-1.0, 1.0)),
+        ParamSpec('realtime_priority', 0,
+                  'SCHED_FIFO priority of the tick thread (1..99; needs CAP_SYS_NICE or an '
+                  'rtprio limit, else a warning and normal scheduling); 0 = normal scheduling. '
+                  'Ignored when real_time_factor is 0 [-]', True, 'node', range=(0, 99)),
+        ParamSpec('status_period', 0.0,
+                  'period of the one-line status log (sim time, x, P_A, P_B [bar gauge], '
+                  'contact, real-time factor) [s]; 0 = off, else 0.01..3600 (at most 100 '
+                  'lines/s: a log flood into an undrained stderr pipe freezes the process)',
+                  False, 'node', range=(0.0, 3600.0), min_nonzero=STATUS_PERIOD_MIN,
+                  constraints='0 (off) or >= 0.01 s'),
     ]
 
 
@@ -115,16 +116,16 @@ def _plant_specs() -> List[ParamSpec]:
     specs = []
     for entry in RigParameters.describe():
         name, unit, description, symbol, live = entry[:5]
-        source = entry[5] if len(entry) > 5 else ""
-        text = f"{description} [{unit}]"
+        source = entry[5] if len(entry) > 5 else ''
+        text = f'{description} [{unit}]'
         if symbol:
-            text += f"; paper symbol {symbol}"
+            text += f'; paper symbol {symbol}'
         if source:
-            text += f"; source: {source}"
-        text += "; live-changeable" if live else "; read-only at run time"
+            text += f'; source: {source}'
+        text += '; live-changeable' if live else '; read-only at run time'
         specs.append(ParamSpec(PLANT_PREFIX + name, float(defaults[name]), text, not live,
-                               "plant", field=name, range=plant_ranges.get(name),
-                               constraints="validated by RigParameters.validate()"))
+                               'plant', field=name, range=plant_ranges.get(name),
+                               constraints='validated by RigParameters.validate()'))
     return specs
 
 
@@ -134,20 +135,20 @@ def _sensor_specs() -> List[ParamSpec]:
     specs = []
     for sensor in SENSOR_NAMES:
         values = defaults[sensor].as_dict()
-        signal_unit = "Pa, gauge" if sensor.startswith("p_") else "m^3/s"
+        signal_unit = 'Pa, gauge' if sensor.startswith('p_') else 'm^3/s'
         for field, unit, description in fields:
-            if unit.startswith("signal unit"):
+            if unit.startswith('signal unit'):
                 unit = signal_unit
             value = values[field]
-            if field == "decimation":
+            if field == 'decimation':
                 value, rng = int(value), (1, DECIMATION_MAX)
             else:
                 value, rng = float(value), _SENSOR_RANGES.get(field)
             specs.append(ParamSpec(
-                f"{SENSOR_PREFIX}{sensor}.{field}", value,
-                f"sensor {sensor}: {description} [{unit}]; live-changeable", False, "sensor",
+                f'{SENSOR_PREFIX}{sensor}.{field}', value,
+                f'sensor {sensor}: {description} [{unit}]; live-changeable', False, 'sensor',
                 field=field, sensor=sensor, range=rng,
-                constraints="validated by SensorParameters.validate()"))
+                constraints='validated by SensorParameters.validate()'))
     return specs
 
 
@@ -179,19 +180,21 @@ def descriptor(spec: ParamSpec):
 def check_range(spec: ParamSpec, value) -> Optional[str]:
     """Reason if ``value`` is not finite or outside the spec's ROS range (None if it is in)."""
     if isinstance(value, float) and not math.isfinite(value):
-        return f"{spec.name}: must be finite (got {value!r})"
+        return f'{spec.name}: must be finite (got {value!r})'
     if spec.range is None:
         return None
     lo, hi = spec.range
     if not lo <= value <= hi:
-        return f"{spec.name}: must be within [{lo:g}, {hi:g}] (got {value!r})"
+        return f'{spec.name}: must be within [{lo:g}, {hi:g}] (got {value!r})'
     if spec.min_nonzero and 0 < value < spec.min_nonzero:
-        return f"{spec.name}: must be 0 (off) or >= {spec.min_nonzero:g} (got {value!r})"
+        return f'{spec.name}: must be 0 (off) or >= {spec.min_nonzero:g} (got {value!r})'
     return None
 
 
-def rig_parameters(values: Mapping[str, float], base: RigParameters | None = None) -> RigParameters:
-    """``{"plant.m": 20.0, ...}`` (or field names) -> validated RigParameters.
+def rig_parameters(values: Mapping[str, float],
+                   base: RigParameters | None = None) -> RigParameters:
+    """
+    ``{"plant.m": 20.0, ...}`` (or field names) -> validated RigParameters.
 
     Raises ParameterError whose message starts with ``plant.<field>``.
     """
@@ -205,20 +208,21 @@ def rig_parameters(values: Mapping[str, float], base: RigParameters | None = Non
 
 def sensor_parameters(sensor: str, values: Mapping[str, Any],
                       base: SensorParameters | None = None) -> SensorParameters:
-    """``{"noise_sigma": ...}`` for one sensor -> validated SensorParameters.
+    """
+    ``{"noise_sigma": ...}`` for one sensor -> validated SensorParameters.
 
     Raises ParameterError whose message starts with ``sensors.<sensor>.<field>``.
     """
     try:
         return SensorParameters.from_mapping(dict(values), base=base)
     except (ParameterError, ValueError, TypeError) as exc:
-        raise ParameterError(_prefixed(f"{SENSOR_PREFIX}{sensor}.", str(exc))) from None
+        raise ParameterError(_prefixed(f'{SENSOR_PREFIX}{sensor}.', str(exc))) from None
 
 
 def _prefixed(prefix: str, message: str) -> str:
-    message = " ".join(message.split())  # one line
-    head = message.split(":", 1)[0]
-    if head and " " not in head:      # "field: reason" -> "prefix.field: reason"
+    message = ' '.join(message.split())  # one line
+    head = message.split(':', 1)[0]
+    if head and ' ' not in head:      # "field: reason" -> "prefix.field: reason"
         return prefix + message
     return f"{prefix.rstrip('.')}: {message}"
 
@@ -226,57 +230,57 @@ def _prefixed(prefix: str, message: str) -> str:
 def period_ns(sample_rate_hz: float) -> int:
     """Sample period in integer ns; ParameterError unless 1e9/rate is a whole number of ns."""
     if not (math.isfinite(sample_rate_hz) and sample_rate_hz > 0):
-        raise ParameterError(f"sample_rate_hz: must be > 0 and finite (got {sample_rate_hz!r})")
+        raise ParameterError(f'sample_rate_hz: must be > 0 and finite (got {sample_rate_hz!r})')
     exact = 1e9 / sample_rate_hz
     rounded = round(exact)
     if rounded < 1 or abs(exact - rounded) > 1e-3:
         raise ParameterError(
-            f"sample_rate_hz: the period 1e9/sample_rate_hz must be a whole number of ns for "
-            f"exactly periodic stamps (got {sample_rate_hz:g} Hz -> {exact:.3f} ns)")
+            f'sample_rate_hz: the period 1e9/sample_rate_hz must be a whole number of ns for '
+            f'exactly periodic stamps (got {sample_rate_hz:g} Hz -> {exact:.3f} ns)')
     return int(rounded)
 
 
 # ------------------------------------------------------------- parameter file
 def _yaml_value(value) -> str:
     if isinstance(value, bool):
-        return "true" if value else "false"
+        return 'true' if value else 'false'
     if isinstance(value, int):
         return str(value)
     if isinstance(value, float):
         if math.isinf(value):
-            return ".inf" if value > 0 else "-.inf"
+            return '.inf' if value > 0 else '-.inf'
         text = repr(value)
-        if "e" in text and "." not in text.split("e")[0]:
-            mantissa, exponent = text.split("e")
-            text = f"{mantissa}.0e{exponent}"   # YAML 1.1 floats need a dot
-        elif "." not in text and "e" not in text:
-            text += ".0"
+        if 'e' in text and '.' not in text.split('e')[0]:
+            mantissa, exponent = text.split('e')
+            text = f'{mantissa}.0e{exponent}'   # YAML 1.1 floats need a dot
+        elif '.' not in text and 'e' not in text:
+            text += '.0'
         return text
     return "'" + str(value).replace("'", "''") + "'"
 
 
 def render_parameter_file() -> str:
-    """The text of config/rig.yaml: every parameter at its default, each commented."""
+    """Return the text of config/rig.yaml: every parameter at its default, each commented."""
     lines = [
-        "# hydro_rig_node parameters (ROS 2 parameter file).",
-        "#   hydro_rig_node --ros-args --params-file config/rig.yaml",
+        '# hydro_rig_node parameters (ROS 2 parameter file).',
+        '#   hydro_rig_node --ros-args --params-file config/rig.yaml',
         "# '/**' applies to every node that loads the file, so it works for any namespace",
-        "# (--ros-args -r __ns:=/rig1). Units are SI; the core works in gauge pressure",
-        "# (tank P_t = 0), FluidPressure topics are absolute (+ ambient_pressure).",
-        "# plant.*: Table I of the paper + documented assumptions (= RigParameters.defaults());",
-        "# read-only at run time unless marked live. sensors.*: live-changeable.",
-        "# Publisher QoS can be overridden with the standard qos_overrides, e.g.",
-        "#   qos_overrides:",
-        "#     /sensors/p_a:",
-        "#       publisher: {reliability: best_effort, depth: 100}",
-        "# Regenerate: python -m hydro_rig_sim.ros.params > config/rig.yaml",
-        "/**:",
-        "  ros__parameters:",
+        '# (--ros-args -r __ns:=/rig1). Units are SI; the core works in gauge pressure',
+        '# (tank P_t = 0), FluidPressure topics are absolute (+ ambient_pressure).',
+        '# plant.*: Table I of the paper + documented assumptions (= RigParameters.defaults());',
+        '# read-only at run time unless marked live. sensors.*: live-changeable.',
+        '# Publisher QoS can be overridden with the standard qos_overrides, e.g.',
+        '#   qos_overrides:',
+        '#     /sensors/p_a:',
+        '#       publisher: {reliability: best_effort, depth: 100}',
+        '# Regenerate: python -m hydro_rig_sim.ros.params > config/rig.yaml',
+        '/**:',
+        '  ros__parameters:',
     ]
     tree: Dict = {}
     comments: Dict[Tuple[str, ...], str] = {}
     for spec in parameter_specs():
-        path = tuple(spec.name.split("."))
+        path = tuple(spec.name.split('.'))
         node = tree
         for part in path[:-1]:
             node = node.setdefault(part, {})
@@ -286,17 +290,17 @@ def render_parameter_file() -> str:
     def emit(node, path, indent):
         for key, value in node.items():
             sub = path + (key,)
-            pad = "  " * indent
+            pad = '  ' * indent
             if isinstance(value, dict):
-                lines.append(f"{pad}{key}:")
+                lines.append(f'{pad}{key}:')
                 emit(value, sub, indent + 1)
             else:
-                lines.append(f"{pad}{key}: {_yaml_value(value)}  # {comments[sub]}")
+                lines.append(f'{pad}{key}: {_yaml_value(value)}  # {comments[sub]}')
 
     emit(tree, (), 2)
-    return "\n".join(lines) + "\n"
+    return '\n'.join(lines) + '\n'
 
 
-if __name__ == "__main__":  # pragma: no cover
+if __name__ == '__main__':  # pragma: no cover
     import sys
     sys.stdout.write(render_parameter_file())

@@ -1,4 +1,5 @@
-"""The ROS interface of the rig emulator as data (the topic table of api_spec.md).
+"""
+The ROS interface of the rig emulator as data (the topic table of api_spec.md).
 
 All names are relative (resolved against the node namespace) except
 ``/diagnostics`` and ``/clock``, which are global by ROS convention.
@@ -9,20 +10,20 @@ import lazily.
 """
 from __future__ import annotations
 
-import importlib
 from dataclasses import dataclass
+import importlib
 from typing import Dict, Tuple
 
 #: Sensor / signal names, as used by the emulator (TickSample.sensors/.truth keys).
-PRESSURE_NAMES: Tuple[str, ...] = ("p_a", "p_b", "p_prv")
-FLOW_NAMES: Tuple[str, ...] = ("q_a", "q_b")
+PRESSURE_NAMES: Tuple[str, ...] = ('p_a', 'p_b', 'p_prv')
+FLOW_NAMES: Tuple[str, ...] = ('q_a', 'q_b')
 SENSOR_NAMES: Tuple[str, ...] = PRESSURE_NAMES + FLOW_NAMES
 
-FLUID_PRESSURE = "sensor_msgs/msg/FluidPressure"
-FLOAT64 = "std_msgs/msg/Float64"
-JOINT_STATE = "sensor_msgs/msg/JointState"
-DIAGNOSTIC_ARRAY = "diagnostic_msgs/msg/DiagnosticArray"
-CLOCK = "rosgraph_msgs/msg/Clock"
+FLUID_PRESSURE = 'sensor_msgs/msg/FluidPressure'
+FLOAT64 = 'std_msgs/msg/Float64'
+JOINT_STATE = 'sensor_msgs/msg/JointState'
+DIAGNOSTIC_ARRAY = 'diagnostic_msgs/msg/DiagnosticArray'
+CLOCK = 'rosgraph_msgs/msg/Clock'
 
 
 @dataclass(frozen=True)
@@ -30,19 +31,19 @@ class QoSSpec:
     """A QoS profile as plain data (ROS 2 policy names, lower case)."""
 
     reliability: str  # "reliable" | "best_effort"
-    history: str = "keep_last"
+    history: str = 'keep_last'
     depth: int = 10
-    durability: str = "volatile"
+    durability: str = 'volatile'
 
 
-RELIABLE_10 = QoSSpec("reliable", "keep_last", 10, "volatile")
-BEST_EFFORT_10 = QoSSpec("best_effort", "keep_last", 10, "volatile")
+RELIABLE_10 = QoSSpec('reliable', 'keep_last', 10, 'volatile')
+BEST_EFFORT_10 = QoSSpec('best_effort', 'keep_last', 10, 'volatile')
 
 
 @dataclass(frozen=True)
 class TopicSpec:
     name: str          # relative unless it starts with '/'
-    type: str          # "pkg/msg/Type"
+    type: str  # noqa: A003 - "pkg/msg/Type"
     direction: str     # "pub" (node publishes) | "sub" (node subscribes)
     qos: QoSSpec
     description: str
@@ -54,73 +55,77 @@ def _t(name, type_, direction, qos, description, group):
 
 
 TOPICS: Tuple[TopicSpec, ...] = (
-    _t("prv/command", FLOAT64, "sub", BEST_EFFORT_10,
-       "PRV set-point, Pa gauge (P_PRV demand); NaN/inf rejected, out of range clamped", "command"),
-    _t("bdcv/command", FLOAT64, "sub", BEST_EFFORT_10,
-       "BDCV spool command, -1..1 (+1: supply->A, B->tank; -1: supply->B, A->tank; 0: closed)", "command"),
-    _t("sensors/p_a", FLUID_PRESSURE, "pub", RELIABLE_10,
-       "measured chamber A pressure, absolute Pa (gauge + ambient_pressure), variance Pa^2", "sensor"),
-    _t("sensors/p_b", FLUID_PRESSURE, "pub", RELIABLE_10,
-       "measured chamber B pressure, absolute Pa, variance Pa^2", "sensor"),
-    _t("sensors/p_prv", FLUID_PRESSURE, "pub", RELIABLE_10,
-       "measured PRV outlet pressure, absolute Pa, variance Pa^2", "sensor"),
-    _t("sensors/q_a", FLOAT64, "pub", RELIABLE_10,
-       "measured flow Q_A at port A, m^3/s (paper sign: + from supply into chamber A)", "sensor"),
-    _t("sensors/q_b", FLOAT64, "pub", RELIABLE_10,
-       "measured flow Q_B at port B, m^3/s (paper sign: + from chamber B to tank)", "sensor"),
-    _t("ground_truth/p_a", FLUID_PRESSURE, "pub", RELIABLE_10,
-       "true chamber A pressure, absolute Pa, variance 0", "ground_truth"),
-    _t("ground_truth/p_b", FLUID_PRESSURE, "pub", RELIABLE_10,
-       "true chamber B pressure, absolute Pa, variance 0", "ground_truth"),
-    _t("ground_truth/p_prv", FLUID_PRESSURE, "pub", RELIABLE_10,
-       "true PRV outlet pressure, absolute Pa, variance 0", "ground_truth"),
-    _t("ground_truth/q_a", FLOAT64, "pub", RELIABLE_10,
-       "true flow Q_A, m^3/s (paper sign)", "ground_truth"),
-    _t("ground_truth/q_b", FLOAT64, "pub", RELIABLE_10,
-       "true flow Q_B, m^3/s (paper sign)", "ground_truth"),
-    _t("ground_truth/piston", JOINT_STATE, "pub", RELIABLE_10,
-       "name [piston]: position x (m), velocity v (m/s), effort net hydraulic force (N)", "ground_truth"),
-    _t("/diagnostics", DIAGNOSTIC_ARRAY, "pub", RELIABLE_10,
-       "1 Hz status: real-time factor, missed ticks, contact, command ages, RMW", "diagnostics"),
-    _t("/clock", CLOCK, "pub", RELIABLE_10,
-       "simulation time (only when publish_clock is true)", "clock"),
+    _t('prv/command', FLOAT64, 'sub', BEST_EFFORT_10,
+       'PRV set-point, Pa gauge (P_PRV demand); NaN/inf rejected, out of range clamped',
+       'command'),
+    _t('bdcv/command', FLOAT64, 'sub', BEST_EFFORT_10,
+       'BDCV spool command, -1..1 (+1: supply->A, B->tank; -1: supply->B, A->tank; 0: closed)',
+       'command'),
+    _t('sensors/p_a', FLUID_PRESSURE, 'pub', RELIABLE_10,
+       'measured chamber A pressure, absolute Pa (gauge + ambient_pressure), variance Pa^2',
+       'sensor'),
+    _t('sensors/p_b', FLUID_PRESSURE, 'pub', RELIABLE_10,
+       'measured chamber B pressure, absolute Pa, variance Pa^2', 'sensor'),
+    _t('sensors/p_prv', FLUID_PRESSURE, 'pub', RELIABLE_10,
+       'measured PRV outlet pressure, absolute Pa, variance Pa^2', 'sensor'),
+    _t('sensors/q_a', FLOAT64, 'pub', RELIABLE_10,
+       'measured flow Q_A at port A, m^3/s (paper sign: + from supply into chamber A)', 'sensor'),
+    _t('sensors/q_b', FLOAT64, 'pub', RELIABLE_10,
+       'measured flow Q_B at port B, m^3/s (paper sign: + from chamber B to tank)', 'sensor'),
+    _t('ground_truth/p_a', FLUID_PRESSURE, 'pub', RELIABLE_10,
+       'true chamber A pressure, absolute Pa, variance 0', 'ground_truth'),
+    _t('ground_truth/p_b', FLUID_PRESSURE, 'pub', RELIABLE_10,
+       'true chamber B pressure, absolute Pa, variance 0', 'ground_truth'),
+    _t('ground_truth/p_prv', FLUID_PRESSURE, 'pub', RELIABLE_10,
+       'true PRV outlet pressure, absolute Pa, variance 0', 'ground_truth'),
+    _t('ground_truth/q_a', FLOAT64, 'pub', RELIABLE_10,
+       'true flow Q_A, m^3/s (paper sign)', 'ground_truth'),
+    _t('ground_truth/q_b', FLOAT64, 'pub', RELIABLE_10,
+       'true flow Q_B, m^3/s (paper sign)', 'ground_truth'),
+    _t('ground_truth/piston', JOINT_STATE, 'pub', RELIABLE_10,
+       'name [piston]: position x (m), velocity v (m/s), effort net hydraulic force (N)',
+       'ground_truth'),
+    _t('/diagnostics', DIAGNOSTIC_ARRAY, 'pub', RELIABLE_10,
+       '1 Hz status: real-time factor, missed ticks, contact, command ages, RMW', 'diagnostics'),
+    _t('/clock', CLOCK, 'pub', RELIABLE_10,
+       'simulation time (only when publish_clock is true)', 'clock'),
 )
 
 TOPICS_BY_NAME: Dict[str, TopicSpec] = {t.name: t for t in TOPICS}
 
 #: Topics produced by messages.tick_messages (one sample per tick).
-SENSOR_TOPICS: Dict[str, str] = {n: "sensors/" + n for n in SENSOR_NAMES}
-GROUND_TRUTH_TOPICS: Dict[str, str] = {n: "ground_truth/" + n for n in SENSOR_NAMES}
-PISTON_TOPIC = "ground_truth/piston"
-PISTON_JOINT_NAME = "piston"
-COMMAND_TOPICS: Dict[str, str] = {"prv": "prv/command", "bdcv": "bdcv/command"}
-DIAGNOSTICS_TOPIC = "/diagnostics"
-CLOCK_TOPIC = "/clock"
-RESET_SERVICE = ("reset", "std_srvs/srv/Trigger")
+SENSOR_TOPICS: Dict[str, str] = {n: 'sensors/' + n for n in SENSOR_NAMES}
+GROUND_TRUTH_TOPICS: Dict[str, str] = {n: 'ground_truth/' + n for n in SENSOR_NAMES}
+PISTON_TOPIC = 'ground_truth/piston'
+PISTON_JOINT_NAME = 'piston'
+COMMAND_TOPICS: Dict[str, str] = {'prv': 'prv/command', 'bdcv': 'bdcv/command'}
+DIAGNOSTICS_TOPIC = '/diagnostics'
+CLOCK_TOPIC = '/clock'
+RESET_SERVICE = ('reset', 'std_srvs/srv/Trigger')
 
 
 def tick_topics(ground_truth: bool = True) -> Tuple[TopicSpec, ...]:
     """Topics that carry per-tick samples (what tick_messages can emit)."""
-    groups = ("sensor", "ground_truth") if ground_truth else ("sensor",)
+    groups = ('sensor', 'ground_truth') if ground_truth else ('sensor',)
     return tuple(t for t in TOPICS if t.group in groups)
 
 
 def msg_class(type_string: str):
     """'sensor_msgs/msg/FluidPressure' -> the generated Python class."""
-    pkg, kind, name = type_string.split("/")
-    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+    pkg, kind, name = type_string.split('/')
+    return getattr(importlib.import_module(f'{pkg}.{kind}'), name)
 
 
 def qos_profile(spec: QoSSpec):
-    """QoSSpec -> rclpy.qos.QoSProfile (imports rclpy lazily)."""
+    """Return the rclpy.qos.QoSProfile of a QoSSpec (imports rclpy lazily)."""
     from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile,
                            ReliabilityPolicy)
     return QoSProfile(
-        reliability={"reliable": ReliabilityPolicy.RELIABLE,
-                     "best_effort": ReliabilityPolicy.BEST_EFFORT}[spec.reliability],
-        history={"keep_last": HistoryPolicy.KEEP_LAST,
-                 "keep_all": HistoryPolicy.KEEP_ALL}[spec.history],
+        reliability={'reliable': ReliabilityPolicy.RELIABLE,
+                     'best_effort': ReliabilityPolicy.BEST_EFFORT}[spec.reliability],
+        history={'keep_last': HistoryPolicy.KEEP_LAST,
+                 'keep_all': HistoryPolicy.KEEP_ALL}[spec.history],
         depth=spec.depth,
-        durability={"volatile": DurabilityPolicy.VOLATILE,
-                    "transient_local": DurabilityPolicy.TRANSIENT_LOCAL}[spec.durability],
+        durability={'volatile': DurabilityPolicy.VOLATILE,
+                    'transient_local': DurabilityPolicy.TRANSIENT_LOCAL}[spec.durability],
     )
