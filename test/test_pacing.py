@@ -141,3 +141,17 @@ def test_histogram_quantile_is_within_one_bin_of_the_exact_one(lags):
         if true < 100_000_000:                    # inside the histogram range
             assert true <= got <= true + LAG_BIN_NS
         assert got <= lag.max_ns
+
+
+def test_gc_stats_record_pauses_per_generation_and_window():
+    from hydro_rig_sim.ros.pacing import GcStats
+
+    now = [0]
+    stats = GcStats(clock=lambda: now[0])
+    for gen, pause in ((0, 1_000), (1, 50_000), (2, 30_000_000), (0, 2_000)):
+        stats('start', {'generation': gen})
+        now[0] += pause
+        stats('stop', {'generation': gen, 'collected': 0})
+    assert stats.collections == [2, 1, 1]
+    assert stats.max_pause_ns == [2_000, 50_000, 30_000_000]
+    assert stats.take_window() == (30_000_000, 1) and stats.take_window() == (0, 0)

@@ -49,6 +49,9 @@ class TimingFigures:
     scheduling: str = 'normal'
     lockstep_timeouts_window: Optional[int] = None   # hook: the lockstep work fills these
     lockstep_timeouts_total: Optional[int] = None
+    gc_pause_max_ms_window: float = 0.0              # stall evidence (pacing.GcStats)
+    gc_gen2_window: int = 0
+    gc_gen2_total: int = 0
 
 
 @dataclass(frozen=True)
@@ -137,6 +140,9 @@ def timing_status(t: TimingFigures) -> Tuple[int, str, Dict[str, str]]:
         'lag_max_us_total': _f(t.lag_max_us_total, 1),
         'lag_samples_total': str(t.lag_samples_total),
         'tick_thread_scheduling': t.scheduling,
+        'gc_pause_max_ms_window': _f(t.gc_pause_max_ms_window, 2),
+        'gc_gen2_collections_window': str(t.gc_gen2_window),
+        'gc_gen2_collections_total': str(t.gc_gen2_total),
     }
     if t.lockstep_timeouts_total is not None:
         values['lockstep_timeouts_total'] = str(t.lockstep_timeouts_total)

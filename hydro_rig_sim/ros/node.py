@@ -2,51 +2,41 @@
 ``hydro_rig`` ROS 2 node: the rig emulator (RigEmulator) in real time.
 
 Module layout of the ROS shell (hydro_rig_sim/ros/)
-  topics.py         the interface as data (names, types, QoS)
-  messages.py       TickSample -> messages / CDR bytes (shared with the offline bags)
+  topics.py, messages.py  the interface as data; TickSample -> messages / CDR bytes
   params.py         parameter specs: names, defaults, descriptors, ranges, rig.yaml
   config.py         NodeConfig: the immutable, validated snapshot of every parameter
-  param_binding.py  declaration with descriptors, start-up overrides, live updates
-                    (public rclpy API only)
-  pacing.py         absolute-deadline loop and LagStats (no ROS; clock/sleep injectable)
+  param_binding.py  declaration, start-up overrides, live updates (public rclpy API only)
+  pacing.py         absolute-deadline loop, LagStats, GcStats (no ROS; clock injectable)
+  ticker.py         tick k: compute, encode, publish; the real-time tick thread
+  commands.py       raw command subscriptions, latest valid value per tick
   diagnostics.py    one pure builder DiagnosticsSnapshot -> DiagnosticStatus list
-  node.py           this file: the node class wiring them, and main()
+  node.py           this file: the node class wiring them
+  lifecycle.py      the same node as an rclpy LifecycleNode (--lifecycle)
+  app.py            main(): arguments, robust spinning, bounded shutdown
 
-Interface (names relative to the node namespace, see topics.py):
-  subscribes  prv/command, bdcv/command            std_msgs/Float64, best effort
-  publishes   sensors/*, ground_truth/*            one sample per tick, reliable
-              /diagnostics (1 Hz), /clock (publish_clock only)
-  service     reset                                std_srvs/Trigger
+Interface (relative names; see topics.py): subscribes prv/command, bdcv/command; publishes
+sensors/*, ground_truth/*, /diagnostics (1 Hz), /clock (publish_clock); service reset.
 
 Public API of HydroRigNode (what tests and the lockstep work use)
   config            current NodeConfig (swapped atomically on each accepted live change)
-  emulator          the RigEmulator (hold ``lock`` to touch it while the tick thread runs)
-  lock              the lock serialising ticks, commands, resets and parameter changes
+  emulator, lock    the RigEmulator; hold ``lock`` to touch it while the tick thread runs
   tick_count        index k of the last published tick (never reset)
-  period_ns, stamp_ns(k), last_sample, lag_stats, status_line()
+  period_ns, stamp_ns(k), last_sample, lag_stats, status_line(), reset()
   publisher(topic), publisher_topics   publishers by relative topic name (as in topics.py)
-  command_counts    {input: {'refused': n, 'clamped': n}} since start
+  command(name), command_counts        command in force from the next tick; refusals
   step(n)           run n ticks now in the calling thread (no wall clock; not while running)
   start(), stop(), running   the real-time tick thread
-  tick_error        the exception that ended the tick thread, or None
-  on_fatal          callable(exc) run by a dying tick thread (main() shuts rclpy down)
+  tick_error, on_fatal       what ended the tick thread; callable(exc) run when it dies
   diagnostics_snapshot(), publish_diagnostics()
   lockstep_timeouts  hook: None or callable() -> (window, total) lockstep timeouts
 
-Timing
-------
-A dedicated tick thread owns the tick loop (pacing.run_loop); the executor (any, in
-another thread) services commands, the reset service and parameter requests, which
-hand their work to the tick thread through ``lock``.  Tick k represents the plant at
-instant k*T (T = 1/sample_rate_hz) and integrates (k-1)T -> kT with the commands in
-force at (k-1)T.  The loop computes tick k right after it published tick k-1, then
-waits for the absolute deadline ``t0 + k*T/real_time_factor`` on CLOCK_MONOTONIC and
-publishes the already-built messages.
-
-Stamps: without publish_clock, the node clock (ROS time) read at start + k*T, exactly
-periodic; with publish_clock, simulation time k*T (0 at start), also published on
-/clock before the tick's samples.  A reset restores the emulator's initial state but
-time (stamps, /clock) continues.
+Timing: the tick thread owns the loop (pacing.run_loop); the executor thread services
+commands, reset and parameters, handing work over through ``lock``.  Tick k is the plant
+at k*T, integrated from (k-1)T with the commands in force then; it is computed right after
+tick k-1 was published and published at the absolute deadline t0 + k*T/real_time_factor
+(CLOCK_MONOTONIC).  Stamps: node clock at start + k*T, or with publish_clock simulation
+time k*T (also on /clock, before the samples).  A reset restores the initial state; time
+continues.
 """
 
 from __future__ import annotations
@@ -72,7 +62,7 @@ from . import param_binding
 from .commands import command_inputs
 from .config import changed_sensors, make_emulator, NodeConfig
 from .messages import cdr_matches_rmw
-from .pacing import LagStats, quantile
+from .pacing import GcStats, LagStats, quantile
 from .ticker import one_line, Ticker
 from .topics import (CLOCK_TOPIC, DIAGNOSTICS_TOPIC, msg_class, qos_profile, TOPICS,
                      TOPICS_BY_NAME)
@@ -111,6 +101,8 @@ class HydroRigNode(Node):
         self._diag_last = (time.monotonic_ns(), 0)
         self._status_last_ns = time.monotonic_ns()
         self._rtf_achieved = math.nan
+        self._gc = GcStats()
+        self._gc.install()
         # Publishers; (config, publishers) is swapped as one tuple (see _on_set_parameters).
         pubs = {spec.name: self._make_publisher(spec.name) for spec in TOPICS
                 if spec.direction == 'pub' and spec.group in ('sensor', 'diagnostics')}
@@ -144,6 +136,7 @@ class HydroRigNode(Node):
         if self._emu is None:
             return
         self.stop()
+        self._gc.uninstall()
         for pub in list(self._live[1].values()) + [self._clock_pub]:
             if pub is not None:
                 self._destroy_publisher(pub)
@@ -312,8 +305,9 @@ class HydroRigNode(Node):
 
     def destroy_node(self):
         """Stop the tick thread, then destroy the node."""
-        if getattr(self, '_emu', None) is not None and self.running:
-            self._ticker.stop()
+        if getattr(self, '_emu', None) is not None:
+            self.stop()
+            self._gc.uninstall()
         return super().destroy_node()
 
     # ---------------------------------------------------------- housekeeping
@@ -356,6 +350,7 @@ class HydroRigNode(Node):
             self._rtf_achieved = ticks * cfg.period_ns / (now_ns - last_ns)
         lag = self._ticker.lag
         window, window_missed = lag.take_window()
+        gc_pause, gc_gen2 = self._gc.take_window()
         lockstep = self.lockstep_timeouts() if self.lockstep_timeouts is not None else (None, None)
         us = 1e-3
         timing = D.TimingFigures(
@@ -369,7 +364,8 @@ class HydroRigNode(Node):
             lag_p99_us_total=lag.quantile_ns(0.99) * us,
             lag_max_us_total=lag.max_ns * us, lag_samples_total=lag.count,
             scheduling=self._ticker.scheduling, lockstep_timeouts_window=lockstep[0],
-            lockstep_timeouts_total=lockstep[1])
+            lockstep_timeouts_total=lockstep[1], gc_pause_max_ms_window=gc_pause * 1e-6,
+            gc_gen2_window=gc_gen2, gc_gen2_total=self._gc.collections[2])
         windows = [cmd.take_window() for cmd in self._inputs.values()]
         refused, clamped = (sum(w[i] for w in windows) for i in (0, 1))
         s = self.last_sample

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import ctypes
 from dataclasses import dataclass
+import gc
 import math
 import time
 from typing import Any, Callable, List, Optional, Tuple
@@ -165,3 +166,50 @@ def set_timer_slack_ns(ns: int) -> None:
         ctypes.CDLL(None).prctl(29, int(ns), 0, 0, 0)  # PR_SET_TIMERSLACK
     except (OSError, AttributeError):
         pass
+
+
+class GcStats:
+    """
+    Garbage-collector pauses per generation (gc.callbacks), for the diagnostics window.
+
+    Evidence for stall hunting: a tick lag that coincides with a generation-2 pause is the
+    collector's; one without is not.
+    """
+
+    def __init__(self, clock: Callable[[], int] = time.perf_counter_ns):
+        """Count nothing yet; call ``install()`` to start."""
+        self._clock = clock
+        self._t0 = 0
+        self.collections = [0, 0, 0]
+        self.max_pause_ns = [0, 0, 0]
+        self.window_max_pause_ns = 0
+        self.window_gen2 = 0
+
+    def __call__(self, phase: str, info: dict) -> None:
+        """Record one gc callback (``start`` / ``stop``)."""
+        if phase == 'start':
+            self._t0 = self._clock()
+            return
+        gen = min(int(info.get('generation', 0)), 2)
+        pause = self._clock() - self._t0
+        self.collections[gen] += 1
+        self.max_pause_ns[gen] = max(self.max_pause_ns[gen], pause)
+        self.window_max_pause_ns = max(self.window_max_pause_ns, pause)
+        if gen == 2:
+            self.window_gen2 += 1
+
+    def install(self) -> None:
+        """Register with the collector (idempotent)."""
+        if self not in gc.callbacks:
+            gc.callbacks.append(self)
+
+    def uninstall(self) -> None:
+        """Unregister from the collector."""
+        if self in gc.callbacks:
+            gc.callbacks.remove(self)
+
+    def take_window(self) -> Tuple[int, int]:
+        """Return (longest pause [ns], generation-2 collections) since the last call."""
+        out = (self.window_max_pause_ns, self.window_gen2)
+        self.window_max_pause_ns, self.window_gen2 = 0, 0
+        return out
