@@ -1,18 +1,18 @@
 """TickSample -> ROS messages (messages.py) and the topic table (topics.py); no DDS."""
 import math
 
-import pytest
-from rclpy.serialization import deserialize_message, serialize_message
-from rosgraph_msgs.msg import Clock
-
 from hydro_rig_sim.emulator import RigEmulator
 from hydro_rig_sim.model import Contact
 from hydro_rig_sim.ros.messages import (clock_serialized, ns_from_stamp, stamp_from_ns,
                                         tick_messages, tick_messages_serialized)
-from hydro_rig_sim.ros.topics import (SAMPLE_HISTORY_DEPTH, SENSOR_NAMES, TOPICS, TOPICS_BY_NAME, msg_class,
-                                      qos_profile, tick_topics)
+from hydro_rig_sim.ros.topics import (msg_class, qos_profile, SAMPLE_HISTORY_DEPTH, SENSOR_NAMES,
+                                      tick_topics, TOPICS,
+                                      TOPICS_BY_NAME)
 from hydro_rig_sim.scenarios import load_scenario
 from hydro_rig_sim.sensors import default_sensor_parameters
+import pytest
+from rclpy.serialization import deserialize_message, serialize_message
+from rosgraph_msgs.msg import Clock
 
 AMBIENT = 101325.0
 
@@ -130,7 +130,7 @@ def test_negative_and_extreme_values_roundtrip():
         truth = {'p_a': -1.0e5, 'p_b': 4.0e7, 'p_prv': 0.0, 'q_a': -1e-3, 'q_b': 5e-12,
                  'x': 0.0, 'v': -0.0, 'force': -1e6, 'contact': Contact.CAP_0}
         sensors = {'p_a': -1.0e5, 'p_b': None, 'p_prv': math.pi, 'q_a': None, 'q_b': -7e-9}
-        variances = {n: 2.5 for n in SENSOR_NAMES}
+        variances = dict.fromkeys(SENSOR_NAMES, 2.5)
     for (topic, msg), (_, data) in zip(tick_messages(S, 5, 0.0, True),
                                        tick_messages_serialized(S, 5, 0.0, True)):
         assert deserialize_message(data, type(msg)) == msg, topic

@@ -1,15 +1,14 @@
 """config/rig.yaml and the parameter table (params.py) against the core's defaults."""
 from pathlib import Path
 
-import pytest
-import rclpy
-import yaml
-
 from hydro_rig_sim.errors import ParameterError
 from hydro_rig_sim.model import RigParameters
 from hydro_rig_sim.ros import params as P
 from hydro_rig_sim.ros.node import HydroRigNode
-from hydro_rig_sim.sensors import SensorParameters, default_sensor_parameters
+from hydro_rig_sim.sensors import default_sensor_parameters, SensorParameters
+import pytest
+import rclpy
+import yaml
 
 REPO = Path(__file__).resolve().parents[1]
 RIG_YAML = REPO / 'config' / 'rig.yaml'
@@ -57,7 +56,7 @@ def test_rig_yaml_lists_exactly_the_declared_parameters_at_their_defaults(rig_ya
 
 
 def test_every_parameter_in_rig_yaml_is_commented_with_its_unit():
-    """Regenerate with: python -m hydro_rig_sim.ros.params > config/rig.yaml"""
+    """Regenerate with: python -m hydro_rig_sim.ros.params > config/rig.yaml."""
     text = RIG_YAML.read_text()
     assert yaml.safe_load(text) == yaml.safe_load(P.render_parameter_file())
     for line in text.splitlines():

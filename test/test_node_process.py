@@ -1,4 +1,5 @@
-"""hydro_rig_node as a separate process, talked to only over DDS (like a lab controller).
+"""
+hydro_rig_node as a separate process, talked to only over DDS (like a lab controller).
 
 The child inherits this session's environment from conftest.py (loopback only,
 private ROS_DOMAIN_ID).  Waits are conditions with timeouts, never fixed sleeps.
@@ -7,19 +8,19 @@ from __future__ import annotations
 
 import math
 import os
+from pathlib import Path
 import shutil
 import signal
 import subprocess
 import sys
 import sysconfig
 import time
-from pathlib import Path
 
-import pytest
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
+import pytest
 from rcl_interfaces.msg import Parameter, ParameterValue
 from rcl_interfaces.srv import SetParameters, SetParametersAtomically
+import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter as RclpyParameter
 from rclpy.parameter_client import AsyncParameterClient
@@ -60,7 +61,8 @@ class Rig:
         except subprocess.TimeoutExpired:
             self.proc.kill()
             self.proc.wait()
-            raise AssertionError(f'node did not exit on {sig!r} within {timeout} s:\n{self.text()}')
+            raise AssertionError(
+                f'node did not exit on {sig!r} within {timeout} s:\n{self.text()}')
 
 
 class Controller:
@@ -174,10 +176,10 @@ def test_lab_controller_over_dds(controller, tmp_path):
     assert 'Traceback' not in rig.text()
 
 
-def _call(c, client, request, rig):
+def _call(c, client, request, rig, timeout=20.0):
     c.spin_until(client.service_is_ready, 60.0, f'service {client.srv_name}', rig)
     future = client.call_async(request)
-    c.spin_until(future.done, 20.0, f'a response from {client.srv_name}', rig)
+    c.spin_until(future.done, timeout, f'a response from {client.srv_name}', rig)
     return future.result()
 
 
@@ -212,7 +214,8 @@ def test_invalid_parameter_type_code_is_refused_and_the_node_keeps_ticking(contr
 
 
 def test_sigint_after_parameter_abuse_ends_the_node_promptly(controller, tmp_path):
-    """Extreme, wrong-typed and invalid-type-code values live, then SIGINT: a clean, prompt exit.
+    """
+    Extreme, wrong-typed and invalid-type-code values live, then SIGINT: a clean, prompt exit.
 
     The 20 s bound is a hang guard, not a speed figure (the node needs well under 2 s).
     """
@@ -241,6 +244,28 @@ def test_sigint_after_parameter_abuse_ends_the_node_promptly(controller, tmp_pat
     print(f'exit {took:.2f} s after SIGINT')
 
 
+def test_lifecycle_option_runs_a_managed_node(controller, tmp_path):
+    from lifecycle_msgs.msg import Transition
+    from lifecycle_msgs.srv import ChangeState
+
+    rig = Rig(_node_cmd() + ['--lifecycle', '--ros-args', '-p', 'publish_ground_truth:=false'],
+              tmp_path / 'node.log')
+    c = controller
+    try:
+        box = []
+        c.node.create_subscription(FluidPressure, 'sensors/p_a', box.append, RELIABLE)
+        change = c.node.create_client(ChangeState, '/hydro_rig/change_state')
+        for tid in (Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_ACTIVATE):
+            assert not box                                  # nothing before activation
+            request = ChangeState.Request(transition=Transition(id=tid))
+            response = _call(c, change, request, rig, timeout=120.0)   # configure: JIT load
+            assert response.success, rig.text()
+        c.spin_until(lambda: len(box) >= 20, 60.0, 'samples once active', rig)
+    finally:
+        code = rig.stop(signal.SIGINT)
+    assert code == 0 and 'Traceback' not in rig.text(), rig.text()
+
+
 def test_sigterm_is_a_clean_exit(controller, tmp_path):
     rig = Rig(_node_cmd() + ['--ros-args', '-p', 'publish_ground_truth:=false'],
               tmp_path / 'node.log')
@@ -265,8 +290,12 @@ def _colcon() -> str:
 
 
 def test_colcon_installed_node_runs_with_the_installed_parameter_file(controller, tmp_path):
-    """Build like test_packaging.py does, then run install/.../lib/hydro_rig_sim/hydro_rig_node
-    with --params-file share/hydro_rig_sim/config/rig.yaml from the sourced workspace."""
+    """
+    Build like test_packaging.py does, then run the installed node.
+
+    install/.../lib/hydro_rig_sim/hydro_rig_node with --params-file
+    share/hydro_rig_sim/config/rig.yaml from the sourced workspace.
+    """
     src = tmp_path / 'src' / PKG
     src.mkdir(parents=True)
     ignore = shutil.ignore_patterns('__pycache__', '*.pyc', '*.egg-info', '.pytest_cache')
@@ -295,7 +324,7 @@ def test_colcon_installed_node_runs_with_the_installed_parameter_file(controller
     setup = tmp_path / 'install' / 'local_setup.bash'
     # The sourced workspace must import the installed copy, not the source tree / venv.
     where = subprocess.run(
-        ['bash', '-c', f"source {setup} && cd / && {sys.executable} -c "
+        ['bash', '-c', f'source {setup} && cd / && {sys.executable} -c '
                        f"'import hydro_rig_sim.ros.node as n; print(n.__file__)'"],
         env=env, capture_output=True, text=True, timeout=60)
     assert where.returncode == 0 and where.stdout.strip().startswith(str(prefix)), where

@@ -1,4 +1,5 @@
-"""The hydro_rig node in-process, driven deterministically over DDS (no launch).
+"""
+The hydro_rig node in-process, driven deterministically over DDS (no launch).
 
 Each test makes its own rclpy Context, the node, a probe node and a
 SingleThreadedExecutor on that context.  Most tests step the emulator with
@@ -13,9 +14,14 @@ import math
 from pathlib import Path
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from hydro_rig_sim.errors import ParameterError
+from hydro_rig_sim.model import RigParameters
+from hydro_rig_sim.ros.messages import ns_from_stamp
+from hydro_rig_sim.ros.node import HydroRigNode
+from hydro_rig_sim.ros.topics import SAMPLE_HISTORY_DEPTH, TOPICS, TOPICS_BY_NAME
 import pytest
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
@@ -24,12 +30,6 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import FluidPressure, JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
-
-from hydro_rig_sim.errors import ParameterError
-from hydro_rig_sim.model import RigParameters
-from hydro_rig_sim.ros.messages import ns_from_stamp
-from hydro_rig_sim.ros.node import HydroRigNode
-from hydro_rig_sim.ros.topics import SAMPLE_HISTORY_DEPTH, TOPICS, TOPICS_BY_NAME
 
 AMBIENT = 101325.0
 PERIOD = 1_000_000
@@ -75,7 +75,7 @@ class Harness:
         self.spin_until(ok, timeout, f'subscriptions on {topics}')
 
     def step(self, node, n, topic, batch=10):
-        """n ticks, in batches the reliable keep-last-10 writer can hold; wait for delivery."""
+        """Run n ticks in batches the reliable keep-last-10 writer can hold; wait for them."""
         box = self.received[topic]
         for done in range(0, n, batch):
             k = min(batch, n - done)
@@ -161,8 +161,8 @@ def test_topic_names_types_qos_and_service(h):
 
 def test_ground_truth_off_clock_on_and_qos_override(h):
     node = h.rig('publish_ground_truth:=false', 'publish_clock:=true',
-          'qos_overrides./sensors/p_a.publisher.reliability:=best_effort',
-          'qos_overrides./sensors/p_a.publisher.depth:=50')
+                 'qos_overrides./sensors/p_a.publisher.reliability:=best_effort',
+                 'qos_overrides./sensors/p_a.publisher.depth:=50')
 
     def pubs():
         return dict(h.probe.get_publisher_names_and_types_by_node('hydro_rig', '/'))
@@ -193,8 +193,8 @@ def test_namespace_remap_gives_a_second_rig(h):
     box0 = h.listen('/sensors/p_a', FluidPressure)
     box1 = h.listen('/rig1/sensors/p_a', FluidPressure)
     pub = h.probe.create_publisher(Float64, '/rig1/prv/command', 10)
-    _publish_until(h, pub, 2.0e6, lambda: rig1.emulator.prv_setpoint == 2.0e6, 'rig1 command')
-    assert rig0.emulator.prv_setpoint == 0.0
+    _publish_until(h, pub, 2.0e6, lambda: rig1.command('prv') == 2.0e6, 'rig1 command')
+    assert rig0.command('prv') == 0.0
     h.wait_matched(rig0, ['sensors/p_a'])
     h.wait_matched(rig1, ['sensors/p_a'])
     rig0.step(1)
@@ -219,7 +219,8 @@ def test_stamps_strictly_periodic_at_the_sample_period(h):
 
 
 def test_real_time_loop_wall_clock_stamps(h):
-    """Tick thread in wall-clock mode: stamps on the exact grid, anchored at the start instant.
+    """
+    Tick thread in wall-clock mode: stamps on the exact grid, anchored at the start instant.
 
     (How close to wall time samples arrive is a timing figure: benchmarks/bench_node.py.)
     """
@@ -254,7 +255,7 @@ def test_publish_clock_sim_time_from_zero_and_real_time_factor(h):
     ticks = [ns_from_stamp(c.clock) for c in clock]
     assert ticks[0] == 0                                                # sim time starts at 0
     assert all(b > a and (b - a) % PERIOD == 0 for a, b in zip(ticks, ticks[1:]))
-    # The achieved speed (~3x) is a timing figure: benchmarks/bench_node.py measures it, not a test.
+    # The achieved speed (~3x) is a timing figure: benchmarks/bench_node.py measures it.
     stamps = _stamps(p_a)
     assert stamps[0] < 1_000_000_000 and all(s % PERIOD == 0 for s in stamps)
 
@@ -295,12 +296,13 @@ def test_p_prv_follows_a_prv_command(h, qos):
     h.step(node, 20, '/ground_truth/p_prv')
     assert truth[-1].fluid_pressure == pytest.approx(AMBIENT, abs=1.0)
     pub = h.probe.create_publisher(Float64, 'prv/command', qos)
-    _publish_until(h, pub, 2.0e6, lambda: node.emulator.prv_setpoint == 2.0e6, 'the command')
+    _publish_until(h, pub, 2.0e6, lambda: node.command('prv') == 2.0e6, 'the command')
     h.step(node, 250, '/ground_truth/p_prv')       # 12 PRV time constants
     assert truth[-1].fluid_pressure == pytest.approx(2.0e6 + AMBIENT, rel=2e-3)
     assert sensor[-1].fluid_pressure == pytest.approx(2.0e6 + AMBIENT, abs=6 * 15250.0)
     assert sensor[-1].variance == pytest.approx(15250.0 ** 2)
-    assert [p.fluid_pressure for p in truth[20:40]] == sorted(p.fluid_pressure for p in truth[20:40])
+    rising = [p.fluid_pressure for p in truth[20:40]]
+    assert rising == sorted(rising)
 
 
 def test_piston_stops_for_zero_and_reverses_for_negative_bdcv(h):
@@ -311,14 +313,14 @@ def test_piston_stops_for_zero_and_reverses_for_negative_bdcv(h):
     h.step(node, 300, '/ground_truth/piston', batch=10)
     assert piston[-1].velocity[0] < -0.05                    # +1: supply -> A, towards x = 0
     x_moving = piston[-1].position[0]
-    _publish_until(h, pub, 0.0, lambda: node.emulator.bdcv_command == 0.0, 'bdcv 0')
+    _publish_until(h, pub, 0.0, lambda: node.command('bdcv') == 0.0, 'bdcv 0')
     h.step(node, 300, '/ground_truth/piston')
     assert abs(piston[-1].velocity[0]) < 1e-3                # ports shut: piston stops
     x_stopped = piston[-1].position[0]
     assert 0.0 < x_stopped < x_moving
     h.step(node, 100, '/ground_truth/piston')
     assert abs(piston[-1].position[0] - x_stopped) < 1e-4
-    _publish_until(h, pub, -1.0, lambda: node.emulator.bdcv_command == -1.0, 'bdcv -1')
+    _publish_until(h, pub, -1.0, lambda: node.command('bdcv') == -1.0, 'bdcv -1')
     h.step(node, 300, '/ground_truth/piston')
     assert piston[-1].velocity[0] > 0.02                     # reversed: towards x = L
     assert piston[-1].position[0] > x_stopped
@@ -334,13 +336,13 @@ def test_non_finite_commands_are_ignored(h, bad):
         box = h.listen(topic, JointState)
         h.wait_matched(node, ['ground_truth/piston'])
         pub = h.probe.create_publisher(Float64, f'/run{int(with_bad)}/bdcv/command', RELIABLE)
-        _publish_until(h, pub, 0.5, lambda: node.emulator.bdcv_command == 0.5, 'bdcv 0.5')
+        _publish_until(h, pub, 0.5, lambda: node.command('bdcv') == 0.5, 'bdcv 0.5')
         h.step(node, 50, topic)
         if with_bad:
             for _ in range(5):
                 pub.publish(Float64(data=bad))
             h.spin_until(lambda: node.command_counts['bdcv']['refused'] >= 5, what='5 NaNs')
-            assert node.emulator.bdcv_command == 0.5           # last valid command in force
+            assert node.command('bdcv') == 0.5                 # last valid command in force
         h.step(node, 100, topic)
         runs.append([(m.position[0], m.velocity[0], m.effort[0]) for m in box])
     assert runs[0] == runs[1]
@@ -351,6 +353,8 @@ def test_out_of_range_command_is_clamped(h):
     node = h.rig()
     pub = h.probe.create_publisher(Float64, 'bdcv/command', RELIABLE)
     _publish_until(h, pub, 7.0, lambda: node.command_counts['bdcv']['clamped'] > 0, 'clamp')
+    assert node.command('bdcv') == 1.0
+    node.step(1)
     assert node.emulator.bdcv_command == 1.0
 
 
@@ -362,7 +366,7 @@ def test_reset_service(h):
     h.wait_matched(node, ['ground_truth/piston', 'sensors/p_a'])
     pub = h.probe.create_publisher(Float64, 'prv/command', RELIABLE)
     h.step(node, 400, '/ground_truth/piston')
-    _publish_until(h, pub, 5.0e5, lambda: node.emulator.prv_setpoint == 5.0e5, 'prv command')
+    _publish_until(h, pub, 5.0e5, lambda: node.command('prv') == 5.0e5, 'prv command')
     h.step(node, 10, '/ground_truth/piston')
     assert piston[-1].position[0] < 0.15                     # stroked
     first_sensor = p_a[0].fluid_pressure

@@ -1,4 +1,5 @@
-"""The single mapping from an emulator TickSample to ROS 2 messages.
+"""
+The single mapping from an emulator TickSample to ROS 2 messages.
 
 Used by the live node and by the offline bag writer, so both produce identical
 messages for identical samples.  Pure functions: no node, no rclpy context,
@@ -53,7 +54,8 @@ def ns_from_stamp(stamp: Time) -> int:
 
 def _tick_fields(sample: Any, ambient_pressure: float,
                  ground_truth: bool) -> Iterator[Tuple[str, str, str, tuple, int]]:
-    """THE mapping: ``(topic, kind, frame_id, values, lag_ns)`` per message of one tick.
+    """
+    Yield THE mapping: ``(topic, kind, frame_id, values, lag_ns)`` per message of one tick.
 
     pressure: values = (absolute Pa, variance Pa^2); flow: (m^3/s,);
     piston: (x m, v m/s, force N). lag_ns: how much older the measurement is than the tick
@@ -98,7 +100,8 @@ def piston_state(stamp: Time, x: float, v: float, force: float) -> JointState:
 
 def tick_messages(sample: Any, stamp_ns: int, ambient_pressure: float = DEFAULT_AMBIENT_PRESSURE,
                   ground_truth: bool = True) -> List[Tuple[str, Any]]:
-    """Messages for one emulator tick, as ``[(relative_topic, msg), ...]``.
+    """
+    Messages for one emulator tick, as ``[(relative_topic, msg), ...]``.
 
     ``sample`` is a hydro_rig_sim.emulator.TickSample (``.sensors``, ``.variances``,
     ``.truth``); ``stamp_ns`` the header stamp in integer nanoseconds (the
@@ -152,7 +155,7 @@ _CLOCK = struct.Struct('<4siI')
 def tick_messages_serialized(sample: Any, stamp_ns: int,
                              ambient_pressure: float = DEFAULT_AMBIENT_PRESSURE,
                              ground_truth: bool = True) -> List[Tuple[str, bytes]]:
-    """Same as tick_messages, but each message as its CDR bytes (see module doc)."""
+    """Return what tick_messages returns, each message as its CDR bytes (see module doc)."""
     sec, nanosec = divmod(int(stamp_ns), _NS)
     out: List[Tuple[str, bytes]] = []
     for topic, kind, frame_id, values, lag in _tick_fields(sample, ambient_pressure,
@@ -177,7 +180,8 @@ def clock_serialized(stamp_ns: int) -> bytes:
 
 
 def cdr_matches_rmw() -> bool:
-    """True if tick_messages_serialized gives what the RMW's own serializer gives.
+    """
+    Tell whether tick_messages_serialized gives what the RMW's own serializer gives.
 
     Checked once at node start-up on a probe sample (same encapsulation, same length,
     deserializes to the same messages); otherwise the node publishes message objects.
@@ -192,7 +196,7 @@ def cdr_matches_rmw() -> bool:
     names = PRESSURE_NAMES + FLOW_NAMES
     probe = SimpleNamespace(index=7, stamp_ns=7_000_000, truth=values,
                             sensors={n: values[n] for n in names},
-                            variances={n: 4.0 for n in names})
+                            variances=dict.fromkeys(names, 4.0))
     stamp = 1_234_567_890_123_456_789
     try:
         for (_, msg), (_, data) in zip(tick_messages(probe, stamp, 101325.0, True),

@@ -2,52 +2,42 @@
 ``hydro_rig`` ROS 2 node: the rig emulator (RigEmulator) in real time.
 
 Module layout of the ROS shell (hydro_rig_sim/ros/)
-  topics.py         the interface as data (names, types, QoS)
-  messages.py       TickSample -> messages / CDR bytes (shared with the offline bags)
+  topics.py, messages.py  the interface as data; TickSample -> messages / CDR bytes
   params.py         parameter specs: names, defaults, descriptors, ranges, rig.yaml
   config.py         NodeConfig: the immutable, validated snapshot of every parameter
-  param_binding.py  declaration with descriptors, start-up overrides, live updates
-                    (public rclpy API only)
-  pacing.py         absolute-deadline loop and LagStats (no ROS; clock/sleep injectable)
+  param_binding.py  declaration, start-up overrides, live updates (public rclpy API only)
+  pacing.py         absolute-deadline loop, LagStats, GcStats (no ROS; clock injectable)
+  ticker.py         tick k: compute, encode, publish; the real-time tick thread
+  commands.py       raw command subscriptions, latest valid value per tick
   diagnostics.py    one pure builder DiagnosticsSnapshot -> DiagnosticStatus list
   live_view.py      optional Foxglove WebSocket live view (foxglove.port; no rclpy)
-  node.py           this file: the node class wiring them, and main()
+  node.py           this file: the node class wiring them
+  lifecycle.py      the same node as an rclpy LifecycleNode (--lifecycle)
+  app.py            main(): arguments, robust spinning, bounded shutdown
 
-Interface (names relative to the node namespace, see topics.py):
-  subscribes  prv/command, bdcv/command            std_msgs/Float64, best effort
-  publishes   sensors/*, ground_truth/*            one sample per tick, reliable
-              /diagnostics (1 Hz), /clock (publish_clock only)
-  service     reset                                std_srvs/Trigger
+Interface (relative names; see topics.py): subscribes prv/command, bdcv/command; publishes
+sensors/*, ground_truth/*, /diagnostics (1 Hz), /clock (publish_clock); service reset.
 
 Public API of HydroRigNode (what tests and the lockstep work use)
   config            current NodeConfig (swapped atomically on each accepted live change)
-  emulator          the RigEmulator (hold ``lock`` to touch it while the tick thread runs)
-  lock              the lock serialising ticks, commands, resets and parameter changes
+  emulator, lock    the RigEmulator; hold ``lock`` to touch it while the tick thread runs
   tick_count        index k of the last published tick (never reset)
-  period_ns, stamp_ns(k), last_sample, lag_stats, status_line()
+  period_ns, stamp_ns(k), last_sample, lag_stats, status_line(), reset()
   publisher(topic), publisher_topics   publishers by relative topic name (as in topics.py)
-  command_counts    {input: {'refused': n, 'clamped': n}} since start
+  command(name), command_counts        command in force from the next tick; refusals
   step(n)           run n ticks now in the calling thread (no wall clock; not while running)
   start(), stop(), running   the real-time tick thread
-  tick_error        the exception that ended the tick thread, or None
-  on_fatal          callable(exc) run by a dying tick thread (main() shuts rclpy down)
+  tick_error, on_fatal       what ended the tick thread; callable(exc) run when it dies
   diagnostics_snapshot(), publish_diagnostics()
   lockstep_timeouts  hook: None or callable() -> (window, total) lockstep timeouts
 
-Timing
-------
-A dedicated tick thread owns the tick loop (pacing.run_loop); the executor (any, in
-another thread) services commands, the reset service and parameter requests, which
-hand their work to the tick thread through ``lock``.  Tick k represents the plant at
-instant k*T (T = 1/sample_rate_hz) and integrates (k-1)T -> kT with the commands in
-force at (k-1)T.  The loop computes tick k right after it published tick k-1, then
-waits for the absolute deadline ``t0 + k*T/real_time_factor`` on CLOCK_MONOTONIC and
-publishes the already-built messages.
-
-Stamps: without publish_clock, the node clock (ROS time) read at start + k*T, exactly
-periodic; with publish_clock, simulation time k*T (0 at start), also published on
-/clock before the tick's samples.  A reset restores the emulator's initial state but
-time (stamps, /clock) continues.
+Timing: the tick thread owns the loop (pacing.run_loop); the executor thread services
+commands, reset and parameters, handing work over through ``lock``.  Tick k is the plant
+at k*T, integrated from (k-1)T with the commands in force then; it is computed right after
+tick k-1 was published and published at the absolute deadline t0 + k*T/real_time_factor
+(CLOCK_MONOTONIC).  Stamps: node clock at start + k*T, or with publish_clock simulation
+time k*T (also on /clock, before the samples).  A reset restores the initial state; time
+continues.
 """
 
 from __future__ import annotations
@@ -59,9 +49,8 @@ import time
 from typing import Callable, Dict, Optional, Tuple
 
 from hydro_rig_sim.emulator import RigEmulator
-from hydro_rig_sim.errors import HydroRigError, ParameterError
+from hydro_rig_sim.errors import HydroRigError
 from hydro_rig_sim.model import Contact
-from hydro_rig_sim.scenarios import load_scenario
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.node import Node
@@ -72,10 +61,10 @@ from std_srvs.srv import Trigger
 from . import diagnostics as D
 from . import param_binding
 from .commands import command_inputs
-from .config import changed_sensors, NodeConfig
+from .config import changed_sensors, make_emulator, NodeConfig
 from .live_view import start_live_view
 from .messages import cdr_matches_rmw
-from .pacing import LagStats, quantile
+from .pacing import GcStats, LagStats, quantile
 from .ticker import one_line, Ticker
 from .topics import (CLOCK_TOPIC, DIAGNOSTICS_TOPIC, FAULTS_TOPIC, msg_class, qos_profile,
                      TOPICS, TOPICS_BY_NAME)
@@ -88,39 +77,34 @@ DIAGNOSTICS_PERIOD_NS = _NS
 class HydroRigNode(Node):
     """The rig emulator node; ``start()`` runs the real-time tick thread, ``step(n)`` ticks."""
 
-    def __init__(self, node_name: str = NODE_NAME, **kwargs):
-        """Declare the parameters, build the emulator and the ROS interface."""
+    def __init__(self, node_name: str = NODE_NAME, *, configure: bool = True, **kwargs):
+        """Declare the parameters; with ``configure``, build the emulator and the interface."""
         kwargs.update(param_binding.NODE_KWARGS)
         super().__init__(node_name, **kwargs)
         try:
-            self._configure()
+            self.lock = threading.RLock()
+            self.lockstep_timeouts: Optional[Callable[[], Tuple[int, int]]] = None
+            self._on_fatal: Optional[Callable[[BaseException], None]] = None
+            self._live: Tuple[NodeConfig, Dict[str, object]] = (param_binding.declare(self), {})
+            self._emu = None
+            self.add_on_set_parameters_callback(self._on_set_parameters)
+            if configure:
+                self._build()
         except BaseException:
             self.destroy_node()
             raise
 
     # ------------------------------------------------------------ configuration
-    def _configure(self):
-        self.lock = threading.RLock()
-        self.lockstep_timeouts: Optional[Callable[[], Tuple[int, int]]] = None
-        cfg = param_binding.declare(self)
-        scenario = None
-        if cfg.scenario:
-            try:
-                scenario = load_scenario(cfg.scenario)
-            except HydroRigError as exc:
-                raise ParameterError(f'scenario: {one_line(exc)}') from None
-        try:
-            self._emu = RigEmulator(
-                cfg.rig, dict(cfg.sensors), sample_rate_hz=cfg.sample_rate_hz, seed=cfg.seed,
-                scenario=scenario, initial_prv_setpoint=cfg.prv_initial_setpoint,
-                initial_bdcv_command=cfg.bdcv_initial_command)
-        except (HydroRigError, ValueError) as exc:
-            raise ParameterError(one_line(exc)) from None
-        self._scenario_name = scenario.name if scenario else ''
+    def _build(self):
+        """Create the emulator, the publishers, subscriptions, service and the ticker."""
+        cfg = self._live[0]
+        self._emu, self._scenario_name = make_emulator(cfg)
         self._rmw = rclpy.get_rmw_implementation_identifier()
         self._diag_last = (time.monotonic_ns(), 0)
         self._status_last_ns = time.monotonic_ns()
         self._rtf_achieved = math.nan
+        self._gc = GcStats()
+        self._gc.install()
         # Publishers; (config, publishers) is swapped as one tuple (see _on_set_parameters).
         pubs = {}
         for spec in TOPICS:
@@ -131,27 +115,45 @@ class HydroRigNode(Node):
         if cfg.publish_ground_truth:
             pubs = self._with_ground_truth(pubs)
         self._clock_pub = self._make_publisher(CLOCK_TOPIC) if cfg.publish_clock else None
-        self._live: Tuple[NodeConfig, Dict[str, object]] = (cfg, pubs)
+        self._live = (cfg, pubs)
         self._fast_cdr = cdr_matches_rmw()
         self._ticker = Ticker(self._emu, self.lock, lambda: self._live, self._clock_pub,
                               self._fast_cdr, lambda: self.get_clock().now().nanoseconds,
                               self.get_logger(), self._housekeeping, self._on_anchor,
-                              self.context.ok)
+                              self.context.ok, self._apply_commands)
+        self._ticker.on_fatal = lambda exc: self._on_fatal and self._on_fatal(exc)
         self._live_view = self._ticker.live_view = start_live_view(self, cfg)
         # Commands (best effort: matches reliable and best-effort publishers).
-        self._inputs = command_inputs(self._emu, self.lock, self.get_logger().warning)
+        self._inputs = command_inputs(self._emu, lambda: self._live[0].rig.p_prv_max,
+                                      self.get_logger().warning)
         self._subs = [
             self.create_subscription(
                 Float64, cmd.topic, cmd, qos_profile(TOPICS_BY_NAME[cmd.topic].qos),
-                qos_overriding_options=QoSOverridingOptions.with_default_policies())
+                qos_overriding_options=QoSOverridingOptions.with_default_policies(), raw=True)
             for cmd in self._inputs.values()]
         self._reset_srv = self.create_service(Trigger, 'reset', self._on_reset)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
         clock = f'sim time x{cfg.real_time_factor:g}' if cfg.publish_clock else 'wall clock'
         self.get_logger().info(
             f'rig emulator ready: {cfg.sample_rate_hz:g} Hz, {clock}, '
             f'scenario {self._scenario_name or "none"}, ground truth '
             f'{"on" if cfg.publish_ground_truth else "off"}, rmw {self._rmw}')
+
+    def _teardown(self):
+        """Undo ``_build`` (lifecycle cleanup): no emulator, no publishers, no ticker."""
+        if self._emu is None:
+            return
+        self.stop()
+        self._gc.uninstall()
+        for pub in list(self._live[1].values()) + [self._clock_pub]:
+            if pub is not None:
+                self._destroy_publisher(pub)
+        for sub in self._subs:
+            self.destroy_subscription(sub)
+        self.destroy_service(self._reset_srv)
+        self._live, self._emu, self._clock_pub = (self._live[0], {}), None, None
+
+    def _destroy_publisher(self, pub):
+        self.destroy_publisher(pub)
 
     def _make_publisher(self, topic: str):
         spec = TOPICS_BY_NAME[topic]
@@ -201,21 +203,23 @@ class HydroRigNode(Node):
     @property
     def running(self) -> bool:
         """Tell whether the real-time tick thread runs."""
-        return self._ticker.running
+        ticker = getattr(self, '_ticker', None)
+        return self._emu is not None and ticker is not None and ticker.running
 
     @property
     def tick_error(self) -> Optional[BaseException]:
         """Return the exception that ended the tick thread, or None."""
-        return self._ticker.error
+        ticker = getattr(self, '_ticker', None)
+        return ticker.error if ticker is not None else None
 
     @property
     def on_fatal(self) -> Optional[Callable[[BaseException], None]]:
         """Return the callable run (in the tick thread) if the tick loop dies."""
-        return self._ticker.on_fatal
+        return self._on_fatal
 
     @on_fatal.setter
     def on_fatal(self, callback: Optional[Callable[[BaseException], None]]) -> None:
-        self._ticker.on_fatal = callback
+        self._on_fatal = callback
 
     @property
     def publisher_topics(self) -> Tuple[str, ...]:
@@ -226,6 +230,17 @@ class HydroRigNode(Node):
     def command_counts(self) -> Dict[str, Dict[str, int]]:
         """Return {input: {'refused': n, 'clamped': n}} since start."""
         return {name: dict(cmd.counts) for name, cmd in self._inputs.items()}
+
+    def command(self, name: str) -> float:
+        """Return the command of input ``name`` in force from the next tick on."""
+        pending = self._inputs[name].pending
+        if pending is not None:
+            return pending
+        return self._emu.prv_setpoint if name == 'prv' else self._emu.bdcv_command
+
+    def _apply_commands(self) -> None:
+        for cmd in self._inputs.values():
+            cmd.apply()
 
     def publisher(self, topic: str):
         """Return the publisher of a relative topic name (as in topics.py), or None."""
@@ -245,6 +260,9 @@ class HydroRigNode(Node):
             return SetParametersResult(successful=False, reason=reason)
         if new is config:
             return SetParametersResult(successful=True)
+        if self._emu is None:            # not configured yet (lifecycle): values only
+            self._live = (new, pubs)
+            return SetParametersResult(successful=True)
         if new.publish_ground_truth:     # publishers exist before any tick can use them
             pubs = self._with_ground_truth(pubs)
         with self.lock:
@@ -263,16 +281,21 @@ class HydroRigNode(Node):
             self._live_view.set_rate(new.foxglove_rate_hz)
         return SetParametersResult(successful=True)
 
-    def _on_reset(self, request, response):
+    def reset(self) -> str:
+        """Restore the emulator's initial state and default commands (time continues)."""
         with self.lock:
+            for cmd in self._inputs.values():
+                cmd.pending = None
             self._emu.reset()
             self._ticker.diverged = None
             prv, bdcv = self._emu.prv_setpoint, self._emu.bdcv_command
-        response.success = True
-        response.message = (
-            f'reset to the initial state of scenario {self._scenario_name or "none"}; '
-            f'commands prv={prv:g} Pa, bdcv={bdcv:g}; effective from the next tick')
-        self.get_logger().info(response.message)
+        message = (f'reset to the initial state of scenario {self._scenario_name or "none"}; '
+                   f'commands prv={prv:g} Pa, bdcv={bdcv:g}; effective from the next tick')
+        self.get_logger().info(message)
+        return message
+
+    def _on_reset(self, request, response):
+        response.success, response.message = True, self.reset()
         return response
 
     # ---------------------------------------------------------------- ticking
@@ -286,12 +309,14 @@ class HydroRigNode(Node):
 
     def stop(self, timeout: float = 5.0) -> None:
         """Stop the tick thread and wait for it (at most ``timeout`` s)."""
-        self._ticker.stop(timeout)
+        if self.running:
+            self._ticker.stop(timeout)
 
     def destroy_node(self):
         """Stop the tick thread, then destroy the node."""
-        if hasattr(self, '_ticker'):
-            self._ticker.stop()
+        if getattr(self, '_emu', None) is not None:
+            self.stop()
+            self._gc.uninstall()
         if getattr(self, '_live_view', None) is not None:
             self._live_view.close()
         return super().destroy_node()
@@ -336,6 +361,7 @@ class HydroRigNode(Node):
             self._rtf_achieved = ticks * cfg.period_ns / (now_ns - last_ns)
         lag = self._ticker.lag
         window, window_missed = lag.take_window()
+        gc_pause, gc_gen2 = self._gc.take_window()
         lockstep = self.lockstep_timeouts() if self.lockstep_timeouts is not None else (None, None)
         us = 1e-3
         timing = D.TimingFigures(
@@ -349,7 +375,8 @@ class HydroRigNode(Node):
             lag_p99_us_total=lag.quantile_ns(0.99) * us,
             lag_max_us_total=lag.max_ns * us, lag_samples_total=lag.count,
             scheduling=self._ticker.scheduling, lockstep_timeouts_window=lockstep[0],
-            lockstep_timeouts_total=lockstep[1])
+            lockstep_timeouts_total=lockstep[1], gc_pause_max_ms_window=gc_pause * 1e-6,
+            gc_gen2_window=gc_gen2, gc_gen2_total=self._gc.collections[2])
         windows = [cmd.take_window() for cmd in self._inputs.values()]
         refused, clamped = (sum(w[i] for w in windows) for i in (0, 1))
         s = self.last_sample

@@ -1,4 +1,5 @@
-"""The node's ROS parameters as data: names, defaults, descriptors, validation.
+"""
+The node's ROS parameters as data: names, defaults, descriptors, validation.
 
 Single source of truth for the parameter names and descriptors of ``hydro_rig``
 and for ``config/rig.yaml`` (``render_parameter_file()``).  The plant and valve
@@ -13,14 +14,14 @@ No rclpy at import time (descriptors are built lazily), so docs/tools can use it
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 from typing import Any, Dict, List, Mapping, Optional, Tuple
 
 from hydro_rig_sim.constants import ATMOSPHERIC_PRESSURE
 from hydro_rig_sim.errors import ParameterError
 from hydro_rig_sim.model import RigParameters
-from hydro_rig_sim.sensors import SensorParameters, default_sensor_parameters
+from hydro_rig_sim.sensors import default_sensor_parameters, SensorParameters
 
 from .topics import SENSOR_NAMES
 
@@ -52,7 +53,7 @@ class ParamSpec:
     group: str                 # "node" | "plant" | "sensor"
     field: str = ''            # RigParameters / SensorParameters field
     sensor: str = ''           # sensor name for group "sensor"
-    range: Optional[Tuple[float, float]] = None   # inclusive (from, to); ints for int params
+    range: Optional[Tuple[float, float]] = None  # noqa: A003 - inclusive (from, to)
     constraints: str = ''      # additional_constraints text
     min_nonzero: float = 0.0   # > 0: values in (0, min_nonzero) are refused (0 = off)
 
@@ -69,8 +70,8 @@ def _node_specs() -> List[ParamSpec]:
                   range=(1.0, 100000.0)),
         ParamSpec('ambient_pressure', ATMOSPHERIC_PRESSURE,
                   "ambient (atmospheric) pressure added to the core's gauge pressures on "
-                  "FluidPressure topics, which are absolute [Pa]; 3e4..1.2e5 (Everest summit "
-                  "~3.4e4, a pressurised lab ~1.1e5)", False, 'node',
+                  'FluidPressure topics, which are absolute [Pa]; 3e4..1.2e5 (Everest summit '
+                  '~3.4e4, a pressurised lab ~1.1e5)', False, 'node',
                   range=AMBIENT_PRESSURE_RANGE),
         ParamSpec('seed', 0, 'seed of the sensor noise generators (same seed, same noise) [-]',
                   True, 'node', range=(0, 2 ** 31 - 1)),
@@ -88,7 +89,7 @@ def _node_specs() -> List[ParamSpec]:
         ParamSpec('scenario', '',
                   "command profile played from start/reset: built-in name ('paper', "
                   "'reversal'), a scenario YAML path, or '' for none; a topic command takes "
-                  "over its input [-]", True, 'node'),
+                  'over its input [-]', True, 'node'),
         ParamSpec('prv.initial_setpoint', 0.0,
                   'PRV outlet pressure setpoint at start/reset without a scenario, gauge '
                   '[Pa] (P_PRV demand); 0..plant.p_prv_max', True, 'node',
@@ -188,9 +189,9 @@ def descriptor(spec: ParamSpec):
 
 # --------------------------------------------------------------------- validation
 def check_range(spec: ParamSpec, value) -> Optional[str]:
-    """Reason if ``value`` is outside the spec's ROS range (or not finite for a double)."""
-    if isinstance(value, float) and math.isnan(value):
-        return f'{spec.name}: must not be NaN'
+    """Reason if ``value`` is not finite or outside the spec's ROS range (None if it is in)."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return f'{spec.name}: must be finite (got {value!r})'
     if spec.range is None:
         return None
     lo, hi = spec.range
@@ -201,8 +202,10 @@ def check_range(spec: ParamSpec, value) -> Optional[str]:
     return None
 
 
-def rig_parameters(values: Mapping[str, float], base: RigParameters | None = None) -> RigParameters:
-    """``{"plant.m": 20.0, ...}`` (or field names) -> validated RigParameters.
+def rig_parameters(values: Mapping[str, float],
+                   base: RigParameters | None = None) -> RigParameters:
+    """
+    ``{"plant.m": 20.0, ...}`` (or field names) -> validated RigParameters.
 
     Raises ParameterError whose message starts with ``plant.<field>``.
     """
@@ -216,7 +219,8 @@ def rig_parameters(values: Mapping[str, float], base: RigParameters | None = Non
 
 def sensor_parameters(sensor: str, values: Mapping[str, Any],
                       base: SensorParameters | None = None) -> SensorParameters:
-    """``{"noise_sigma": ...}`` for one sensor -> validated SensorParameters.
+    """
+    ``{"noise_sigma": ...}`` for one sensor -> validated SensorParameters.
 
     Raises ParameterError whose message starts with ``sensors.<sensor>.<field>``.
     """
@@ -267,7 +271,7 @@ def _yaml_value(value) -> str:
 
 
 def render_parameter_file() -> str:
-    """The text of config/rig.yaml: every parameter at its default, each commented."""
+    """Return the text of config/rig.yaml: every parameter at its default, each commented."""
     lines = [
         '# hydro_rig_node parameters (ROS 2 parameter file).',
         '#   hydro_rig_node --ros-args --params-file config/rig.yaml',

@@ -1,4 +1,5 @@
-"""The ROS interface of the rig emulator as data (the topic table of api_spec.md).
+"""
+The ROS interface of the rig emulator as data (the topic table of api_spec.md).
 
 All names are relative (resolved against the node namespace) except
 ``/diagnostics`` and ``/clock``, which are global by ROS convention.
@@ -9,8 +10,8 @@ import lazily.
 """
 from __future__ import annotations
 
-import importlib
 from dataclasses import dataclass
+import importlib
 from typing import Dict, Tuple
 
 #: Sensor / signal names, as used by the emulator (TickSample.sensors/.truth keys).
@@ -47,7 +48,7 @@ BEST_EFFORT_10 = QoSSpec('best_effort', 'keep_last', 10, 'volatile')
 @dataclass(frozen=True)
 class TopicSpec:
     name: str          # relative unless it starts with '/'
-    type: str          # "pkg/msg/Type"
+    type: str  # noqa: A003 - "pkg/msg/Type"
     direction: str     # "pub" (node publishes) | "sub" (node subscribes)
     qos: QoSSpec
     description: str
@@ -122,7 +123,7 @@ def msg_class(type_string: str):
 
 
 def qos_profile(spec: QoSSpec):
-    """QoSSpec -> rclpy.qos.QoSProfile (imports rclpy lazily)."""
+    """Return the rclpy.qos.QoSProfile of a QoSSpec (imports rclpy lazily)."""
     from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile,
                            ReliabilityPolicy)
     return QoSProfile(
