@@ -27,7 +27,8 @@ TS = get_typestore(Stores.ROS2_JAZZY)
 SEED = 5
 PERIOD_NS = 1_000_000
 STAMPED = ('sensor_msgs/msg/FluidPressure', 'sensor_msgs/msg/JointState')
-ALL_PUBLISHED = {'/' + t.name.lstrip('/'): t.type for t in TOPICS if t.direction == 'pub'}
+ALL_PUBLISHED = {'/' + t.name.lstrip('/'): t.type for t in TOPICS
+                 if t.direction == 'pub' and t.group != 'faults'}   # faults: only with faults
 
 
 def wait_for(cond, timeout, what):

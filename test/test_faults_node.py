@@ -80,7 +80,10 @@ def _live(scenario_file):
         node.publish_diagnostics()
         _spin_until(executor, lambda: boxes['/diagnostics'], 'diagnostics')
         labels_expected = node.emulator.fault_status()
-        _spin_until(executor, lambda: len(boxes['sensors/p_prv']) >= TICKS - 5, 'p_prv')
+        expected = {'sensors/p_prv': TICKS - 5, 'sensors/q_a': TICKS - 30,
+                    'ground_truth/faults': 7}
+        _spin_until(executor, lambda: all(len(boxes[t]) >= n for t, n in expected.items()),
+                    'every sample')
         return boxes, labels_expected
     finally:
         executor.shutdown()

@@ -511,7 +511,7 @@ def test_recording_parameter_file_deepens_every_sample_publisher(h):
     node = HydroRigNode(context=h.ctx, cli_args=["--ros-args", "--params-file", str(path)])
     h.nodes.append(node)
     samples = [t for t in TOPICS if t.direction == "pub" and t.name.split("/")[0]
-               in ("sensors", "ground_truth")]
+               in ("sensors", "ground_truth") and t.group != "faults"]
     assert len(samples) == 11
     for topic in samples:
         qos = node.publisher(topic.name).qos_profile      # discovery does not carry the depth
