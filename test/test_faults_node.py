@@ -116,11 +116,11 @@ def test_node_and_offline_bag_give_the_same_fault_affected_samples(scenario_file
     late = [(t, ns_from_stamp(m.header.stamp)) for t, m in off['sensors/p_prv']]
     assert sum(1 for t, s in late if t - s == 5_000_000) == 100 - 5     # delayed, stamps kept
 
-    def status(s):
+    def one(s):
         return s.name, _level(s), [(v.key, v.value) for v in s.values]
 
     def labels(msgs):
-        return [(ns_from_stamp(m.header.stamp), [status(s) for s in m.status]) for m in msgs]
+        return [(ns_from_stamp(m.header.stamp), [one(s) for s in m.status]) for m in msgs]
 
     assert labels(live['ground_truth/faults']) == labels(m for _, m in off['ground_truth/faults'])
     assert [t for t, _ in labels(live['ground_truth/faults'])] == [
