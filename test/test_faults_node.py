@@ -53,6 +53,10 @@ def _spin_until(executor, condition, what, timeout=20.0):
         executor.spin_once(timeout_sec=0.01)
 
 
+def _emulator(array):
+    return [s for s in array.status if s.name.endswith(': emulator')][0]
+
+
 def _live(scenario_file):
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
@@ -78,7 +82,9 @@ def _live(scenario_file):
             node.step(10)
             _spin_until(executor, lambda: len(boxes['sensors/p_a']) >= target, 'p_a samples')
         node.publish_diagnostics()
-        _spin_until(executor, lambda: boxes['/diagnostics'], 'diagnostics')
+        _spin_until(executor, lambda: any(
+            ('ticks', '300') in [(v.key, v.value) for v in _emulator(d).values]
+            for d in boxes['/diagnostics']), 'diagnostics after the last tick')
         labels_expected = node.emulator.fault_status()
         expected = {'sensors/p_prv': TICKS - 5, 'sensors/q_a': TICKS - 30,
                     'ground_truth/faults': 7}
@@ -127,8 +133,9 @@ def test_node_and_offline_bag_give_the_same_fault_affected_samples(scenario_file
         1_000_000, 20_000_000, 30_000_000, 50_000_000, 60_000_000, 100_000_000, 150_000_000]
     active = sorted(s.id for s in status if s.active)
     assert active == ['leak', 'pa_spikes']
-    emulator = [s for s in live['/diagnostics'][-1].status if s.name.endswith(': emulator')][0]
-    assert emulator.level == b'\x01' and 'leak' in emulator.message
+    last = [_emulator(d) for d in live['/diagnostics']
+            if ('ticks', '300') in [(v.key, v.value) for v in _emulator(d).values]][-1]
+    assert last.level == b'\x01' and last.message == 'fault active: pa_spikes, leak'
 
 
 def test_identification_scenario_runs_in_the_node():
