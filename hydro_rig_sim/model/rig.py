@@ -60,7 +60,7 @@ class Rig:
 
     def __init__(self, params: RigParameters, initial: RigState | None = None):
         self._params = params
-        self._coeffs = Coefficients.from_parameters(params)
+        self._coeffs = self._healthy = Coefficients.from_parameters(params)
         self._fault_terms = {}
         self._events = np.zeros((EVENT_BUFFER, EVENT_COLUMNS))
         self.reset(initial)
@@ -84,12 +84,13 @@ class Rig:
             if getattr(params, name) != getattr(self._params, name):
                 raise ParameterError(f"{name}: read-only while the rig runs")
         self._params = params
-        self._coeffs = Coefficients.from_parameters(params)._replace(**self._fault_terms)
+        self._healthy = Coefficients.from_parameters(params)
+        self._coeffs = self._healthy._replace(**self._fault_terms)
 
     def set_fault_terms(self, **terms) -> None:
         """Coefficients changed by faults (e.g. leak_ab, c4, c5); {} = healthy again."""
         self._fault_terms = terms
-        self._coeffs = Coefficients.from_parameters(self._params)._replace(**terms)
+        self._coeffs = self._healthy._replace(**terms) if terms else self._healthy
 
     def advance(self, duration: float, prv_setpoint: float, bdcv_command: float) -> None:
         """Integrate over duration [s] with the PRV setpoint [Pa] and BDCV command [-] held."""
