@@ -228,7 +228,8 @@ def test_csv_has_one_label_column_per_fault_after_the_standard_columns(tmp_path)
     ({'target': 'plant', 'kind': 'friction', 'start': 0, 'magnitude': 2, 'chamber': 'b'},
      'chamber'),
     ({'target': 'p_a', 'kind': 'bias', 'start': 0, 'magnitude': float('nan')}, 'magnitude'),
-    ({'target': 'p_a', 'kind': 'bias', 'start': '1', 'magnitude': 1}, 'start'),
+    ({'target': 'p_a', 'kind': 'bias', 'start': 'soon', 'magnitude': 1}, 'start'),
+    ({'target': 'p_a', 'kind': 'bias', 'start': [1], 'magnitude': 1}, 'start'),
     ({'target': 'p_a', 'kind': 'bias', 'start': 0, 'magnitude': 1, 'size': 2}, 'size'),
 ])
 def test_bad_faults_are_refused_with_one_line_naming_the_field(fault, field):
@@ -278,3 +279,32 @@ def test_fuzzed_faults_run_finite_or_give_a_one_line_error(faults):
         assert all(math.isfinite(v) for v in s.truth.values() if isinstance(v, float))
         assert all(v is None or math.isfinite(v) for v in s.sensors.values())
     assert len(emu.fault_labels()) == len(sc.faults)
+
+
+ISSUE_EXAMPLE = """
+name: issue_example
+duration: 0.5
+prv_setpoint: {points: [[0, 1.1e6]]}
+bdcv_command: {points: [[0, 1.0]]}
+faults:
+  - {id: pa_dropout, target: p_a, kind: dropout, start: 1.0, duration: 0.2}
+  - {id: qa_stuck, target: q_a, kind: stuck, start: 1.5, duration: 0.5}
+  - {id: pb_bias, target: p_b, kind: bias, start: 0.5, magnitude: 2.0e5}
+  - {id: leak, target: plant, kind: internal_leakage, start: 2.0, magnitude: 1.0e-12,
+     profile: incipient, ramp_time: 0.5}
+"""
+
+
+def test_the_issue_example_runs_from_the_cli_and_bad_faults_exit_2(tmp_path, capsys):
+    from hydro_rig_sim.cli import main
+
+    (tmp_path / 'ok.yaml').write_text(ISSUE_EXAMPLE)           # 2.0e5: a string in YAML 1.1
+    assert main(['simulate', '--scenario', str(tmp_path / 'ok.yaml'), '--csv',
+                 str(tmp_path / 'ok.csv')]) == 0
+    header = (tmp_path / 'ok.csv').read_text().splitlines()[0]
+    assert header.endswith(',fault_pa_dropout,fault_qa_stuck,fault_pb_bias,fault_leak')
+    (tmp_path / 'bad.yaml').write_text(ISSUE_EXAMPLE.replace('magnitude: 2.0e5', 'size: 2'))
+    capsys.readouterr()
+    assert main(['simulate', '--scenario', str(tmp_path / 'bad.yaml')]) == 2
+    err = capsys.readouterr().err
+    assert err.count('\n') == 1 and 'faults[pb_bias]' in err

@@ -214,6 +214,10 @@ def read_faults(data, where: str = 'faults') -> tuple:
 
 
 def _number(value, where) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
+    # PyYAML (YAML 1.1) reads 2.0e5 as the string '2.0e5': numeric strings are numbers here.
+    if isinstance(value, bool) or not isinstance(value, (int, float, str)):
         raise ScenarioError(f'{where}: must be a number (got {value!r})')
-    return float(value)
+    try:
+        return float(value)
+    except ValueError:
+        raise ScenarioError(f'{where}: must be a number (got {value!r})') from None
