@@ -162,6 +162,10 @@ def test_documented_limits_refuse_huge_profiles(tmp_path):
     with pytest.raises(ScenarioError, match='bits'):
         _scenario(bdcv_command={'segments': [{'type': 'prbs', 'duration': 100, 'levels': [0, 1],
                                               'bit_period': 1e-5, 'register_length': 20}]})
+    long_prbs = {'type': 'prbs', 'duration': 524.287, 'levels': [0, 1], 'bit_period': 1e-3,
+                 'register_length': 19}                      # one full period, 524287 bits
+    with pytest.raises(ScenarioError, match='PRBS bits in the profile'):
+        _scenario(bdcv_command={'segments': [long_prbs, long_prbs]})
     big = tmp_path / 'big.yaml'
     big.write_text('points: [' + ', '.join('[%d, 1]' % i for i in range(300_000)) + ']\n')
     with pytest.raises(ScenarioError, match='bytes, more than the limit'):

@@ -61,9 +61,13 @@ def read_profile(data, where: str, low: float, high: float, warnings: list):
     if len(segments) > MAX_SEGMENTS:
         raise ScenarioError(f'{where}.segments: {len(segments)} segments, more than the limit '
                             f'of {MAX_SEGMENTS}')
-    parsed, end = [], 0.0
+    parsed, end, bits = [], 0.0, 0
     for i, item in enumerate(segments):
         segment = _segment(item, f'{where}.segments[{i}]', end)
+        bits += len(getattr(segment, 'bits', b''))
+        if bits > MAX_PRBS_BITS:
+            raise ScenarioError(f'{where}.segments[{i}]: {bits} PRBS bits in the profile, more '
+                                f'than the limit of {MAX_PRBS_BITS}')
         _check_range(segment.bounds(), f'{where}.segments[{i}] ({segment.kind})', low, high,
                      warnings)
         parsed.append(segment)
