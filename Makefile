@@ -80,6 +80,7 @@ run: $(STAMP)
 bench: $(STAMP)
 	$(DDS) bash -c 'set -e; python benchmarks/bench_model.py; \
 	  python benchmarks/bench_node.py; python benchmarks/bench_record.py; \
+	  python benchmarks/bench_faults.py; \
 	  python benchmarks/bench_record.py --recording-qos'
 
 clean:
