@@ -57,15 +57,16 @@ def fault_stream(seed: int, fault_id: str) -> np.random.Generator:
 
 
 class _SensorFault:
-    __slots__ = ('fault', 'rng', 'held', 'previous', 'history', 'last_out')
+    __slots__ = ('fault', 'rng', 'held', 'previous', 'history', 'order', 'depth', 'last_out')
 
     def __init__(self, fault: Fault, seed: int, period: float):
         self.fault = fault
         self.rng = fault_stream(seed, fault.id)
         self.held = None                        # stuck: the value repeated
         self.previous = None                    # stuck: the last reading before onset
-        depth = int(round(MAX_DELAY_S / period)) + 2 if fault.kind == 'delay' else 0
-        self.history = deque(maxlen=depth)      # (tick index, value, stamp)
+        self.depth = int(round(MAX_DELAY_S / period)) + 2 if fault.kind == 'delay' else 0
+        self.history = {}                       # delay: tick index -> (value, stamp)
+        self.order = deque()                    # delay: the indices in history, oldest first
         self.last_out = -1                      # index of the last sample passed on (delay)
 
 
@@ -179,7 +180,10 @@ class FaultInjector:
 
     def _delay(self, sf: _SensorFault, t, index, value, stamp, source):
         if value is not None:
-            sf.history.append((source, value, stamp))
+            sf.history[source] = (value, stamp)
+            sf.order.append(source)
+            if len(sf.order) > sf.depth:
+                sf.history.pop(sf.order.popleft(), None)
         f = sf.fault
         if not f.active(t):
             if value is not None:
@@ -187,12 +191,10 @@ class FaultInjector:
             return value, stamp, source
         lag = int(round(f.current_magnitude(t) / self.period))
         wanted = index - lag
-        for src, v, st in reversed(sf.history):
-            if src == wanted and src > sf.last_out:
-                sf.last_out = src
-                return v, st, src
-            if src < wanted:
-                break
+        held = sf.history.get(wanted)
+        if held is not None and wanted > sf.last_out:
+            sf.last_out = wanted
+            return held[0], held[1], wanted
         return None, stamp, source
 
     # -- labels -----------------------------------------------------------------------------
