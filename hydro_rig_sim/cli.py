@@ -16,6 +16,7 @@ from hydro_rig_sim.bags.cli import (add_dataset_arguments, add_plot_parser, add_
 from hydro_rig_sim.errors import HydroRigError, ParameterError
 from hydro_rig_sim.model import RigParameters
 from hydro_rig_sim.scenarios import BUILT_IN, load_scenario
+from hydro_rig_sim.scenarios.scenario import prv_range_warnings
 from hydro_rig_sim.yaml_files import read_yaml
 
 
@@ -74,7 +75,7 @@ def cmd_simulate(args) -> int:
     if len(args.scenario) > 1 or args.sweep or args.seeds:
         raise ParameterError("several scenarios, --sweep and --seeds make a dataset: add --bag DIR")
     scenario = load_scenario(args.scenario[0])
-    for warning in scenario.warnings:
+    for warning in scenario.warnings + tuple(prv_range_warnings(scenario, params.p_prv_max)):
         print(f"hydro_rig: warning: {warning}", file=sys.stderr)
     if args.rate <= 0 or (args.duration is not None and args.duration <= 0):
         raise ParameterError("--rate and --duration must be > 0")

@@ -257,3 +257,22 @@ def test_reversal_cycles_hit_both_caps_repeatedly():
     assert len({math.floor(i.t / 3.0) for i in at_0}) == 3      # one stroke train per cycle
     assert len({math.floor(i.t / 3.0) for i in at_l}) == 3
     assert all(i.v_before < 0 for i in at_0) and all(i.v_before > 0 for i in at_l)
+
+
+def test_prv_profile_is_checked_against_the_rigs_p_prv_max():
+    from hydro_rig_sim.scenarios.scenario import prv_range_warnings
+
+    sine = {'segments': [{'type': 'sine', 'duration': 1, 'amplitude': 1e6, 'frequency': 1,
+                          'offset': 5.5e6}]}
+    warnings = prv_range_warnings(_scenario(prv_setpoint=sine), 6e6)
+    assert len(warnings) == 1 and 'clamped' in warnings[0]
+    assert prv_range_warnings(_scenario(), 6e6) == []
+    with pytest.raises(ScenarioError, match='above p_prv_max'):
+        prv_range_warnings(_scenario(prv_setpoint={'points': [[0, 7e6]]}), 6e6)
+    sc = _scenario(prv_setpoint=sine)
+    emu = RigEmulator(scenario=sc)
+    values = []
+    for _ in range(1000):
+        emu.tick()
+        values.append(emu.prv_setpoint)
+    assert max(values) == 6e6 and min(values) == pytest.approx(4.5e6, rel=1e-4)

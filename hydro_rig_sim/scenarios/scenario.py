@@ -52,6 +52,18 @@ class Scenario:
                 np.asarray(self.bdcv_command(times), dtype=float))
 
 
+def prv_range_warnings(scenario: Scenario, p_prv_max: float) -> list:
+    """Check the PRV profile against the rig's p_prv_max [Pa]: warnings, or ScenarioError."""
+    low, high = scenario.prv_setpoint.bounds()
+    where = f'{scenario.name}: prv_setpoint'
+    if low > p_prv_max:
+        raise ScenarioError(f'{where}: every value in [{low:g}, {high:g}] Pa is above '
+                            f'p_prv_max={p_prv_max:g} Pa')
+    if high > p_prv_max:
+        return [f'{where}: can reach {high:g} Pa, above p_prv_max={p_prv_max:g} Pa: clamped']
+    return []
+
+
 def load_scenario(name_or_path: str) -> Scenario:
     """Load a built-in scenario by name, or a YAML file."""
     if name_or_path in BUILT_IN:
