@@ -18,6 +18,7 @@ from hydro_rig_sim.constants import SAMPLE_RATE_RANGE_HZ
 from hydro_rig_sim.errors import HydroRigError, ParameterError
 from hydro_rig_sim.model import RigParameters
 from hydro_rig_sim.scenarios import BUILT_IN, load_scenario
+from hydro_rig_sim.scenarios.scenario import prv_range_warnings
 from hydro_rig_sim.yaml_files import read_yaml
 
 #: Most samples one simulate run may produce (10^7: 10 000 s at 1 kHz, about 1 GB of CSV).
@@ -90,7 +91,7 @@ def cmd_simulate(args) -> int:
     if len(args.scenario) > 1 or args.sweep or args.seeds:
         raise ParameterError("several scenarios, --sweep and --seeds make a dataset: add --bag DIR")
     scenario = load_scenario(args.scenario[0])
-    for warning in scenario.warnings:
+    for warning in scenario.warnings + tuple(prv_range_warnings(scenario, params.p_prv_max)):
         print(f"hydro_rig: warning: {warning}", file=sys.stderr)
     for path in (args.csv, args.plot):
         if path and not Path(path).resolve().parent.is_dir():
