@@ -1,4 +1,5 @@
-"""Physical ranges of parameters: one checker and one formatter for every declared bound.
+"""
+Physical ranges of parameters: one checker and one formatter for every declared bound.
 
 A bound is ``(low, high, ends)``: ``ends`` is two characters, ``(`` or ``[`` for the low end and
 ``)`` or ``]`` for the high end (open or closed), as in interval notation. RigParameters and

@@ -1,4 +1,5 @@
-"""`hydro_rig`: offline simulator and tools (simulate, params, record, plot).
+"""
+`hydro_rig`: offline simulator and tools (simulate, params, record, plot).
 
 simulate/params live here; record, plot and the bag/dataset options of simulate in bags/cli.py.
 
@@ -35,35 +36,39 @@ class OneLineParser(argparse.ArgumentParser):
 
 
 def load_parameters(path: str | None) -> RigParameters:
-    """RigParameters from a YAML file: flat ``{symbol: value}`` or a ROS 2 parameter file
-    (``<node>: ros__parameters: plant: {...}``, or flat ``plant.<symbol>`` keys)."""
+    """
+    Read RigParameters from a YAML file (flat, or a ROS 2 parameter file).
+
+    Flat ``{symbol: value}``, or ``<node>: ros__parameters: plant: {...}``, or flat
+    ``plant.<symbol>`` keys.
+    """
     if path is None:
         return RigParameters.defaults()
-    data = read_yaml(path, f"--params {path}", ParameterError)
+    data = read_yaml(path, f'--params {path}', ParameterError)
     if data is None:
         data = {}
     if not isinstance(data, dict):
-        raise ParameterError(f"--params {path}: must be a mapping of parameter: value")
+        raise ParameterError(f'--params {path}: must be a mapping of parameter: value')
     return RigParameters.from_mapping(plant_section(data))
 
 
 def plant_section(data: dict) -> dict:
-    """The plant parameters of a flat or ROS 2 parameter-file mapping."""
+    """Return the plant parameters of a flat or ROS 2 parameter-file mapping."""
     for value in data.values():
-        if isinstance(value, dict) and "ros__parameters" in value:
-            data = value["ros__parameters"] or {}
+        if isinstance(value, dict) and 'ros__parameters' in value:
+            data = value['ros__parameters'] or {}
             break
-    if "plant" in data and isinstance(data["plant"], dict):
-        return data["plant"]
-    dotted = {k[len("plant."):]: v for k, v in data.items() if k.startswith("plant.")}
+    if 'plant' in data and isinstance(data['plant'], dict):
+        return data['plant']
+    dotted = {k[len('plant.'):]: v for k, v in data.items() if k.startswith('plant.')}
     return dotted or data
 
 
 def yaml_float(value: float) -> str:
     """repr() that YAML 1.1 (PyYAML, ROS 2) reads back as a float: 2e-05 -> 2.0e-05."""
     text = repr(float(value))
-    mantissa, e, exponent = text.partition("e")
-    return f"{mantissa}.0e{exponent}" if e and "." not in mantissa else text
+    mantissa, e, exponent = text.partition('e')
+    return f'{mantissa}.0e{exponent}' if e and '.' not in mantissa else text
 
 
 def cmd_params(args) -> int:
@@ -73,7 +78,7 @@ def cmd_params(args) -> int:
     for name, value in params.as_dict().items():
         unit, symbol = units[name]
         lines.append(f"{name}: {yaml_float(value)}  # [{unit}] {'paper' if symbol else 'own'}")
-    print("\n".join(lines))
+    print('\n'.join(lines))
     return 0
 
 
@@ -85,14 +90,15 @@ def cmd_simulate(args) -> int:
     params = load_parameters(args.params)
     if args.bag:
         if args.csv or args.plot:
-            raise ParameterError("--bag writes bags only: use --csv/--plot in a separate run")
+            raise ParameterError('--bag writes bags only: use --csv/--plot in a separate run')
         return simulate_to_bags(args, params)
     if len(args.scenario) > 1 or args.sweep or args.seeds:
-        raise ParameterError("several scenarios, --sweep and --seeds make a dataset: add --bag DIR")
+        raise ParameterError(
+            'several scenarios, --sweep and --seeds make a dataset: add --bag DIR')
     scenario = load_scenario(args.scenario[0])
     for path in (args.csv, args.plot):
         if path and not Path(path).resolve().parent.is_dir():
-            raise ParameterError(f"{path}: folder does not exist")
+            raise ParameterError(f'{path}: folder does not exist')
     duration = scenario.duration if args.duration is None else args.duration
     check_rate_duration(args.rate, duration)
     result = simulate(scenario, params, duration, args.rate)
@@ -100,11 +106,11 @@ def cmd_simulate(args) -> int:
         write_csv(result, args.csv)
     if args.plot:
         from hydro_rig_sim.plotting import SIGNALS, plot_signals
-        plot_signals(args.plot, {("ground_truth", sig): (result.t, result.columns[sig])
+        plot_signals(args.plot, {('ground_truth', sig): (result.t, result.columns[sig])
                                  for sig in SIGNALS},
-                     f"hydro_rig_sim: scenario '{scenario.name}'", truth_label="")
-    print(format_summary(scenario.name, result.t[-1], summary(result.t, result.columns,
-                                                             result.impacts)))
+                     f"hydro_rig_sim: scenario '{scenario.name}'", truth_label='')
+    stats = summary(result.t, result.columns, result.impacts)
+    print(format_summary(scenario.name, result.t[-1], stats))
     return 0
 
 
@@ -123,38 +129,42 @@ def check_rate_duration(rate: float, duration: float | None) -> None:
 
 
 def format_summary(name: str, duration: float, s: dict) -> str:
-    if s["impact_time"] is None:
-        return f"scenario {name}: {duration:.3f} s simulated, no impact at the caps"
-    st = s["steady"]
-    lines = [f"scenario {name}: {duration:.3f} s simulated",
-             f"  first impact at the cap: t = {s['impact_time']:.4f} s ({s['impacts']} impacts in all)",
+    if s['impact_time'] is None:
+        return f'scenario {name}: {duration:.3f} s simulated, no impact at the caps'
+    st = s['steady']
+    lines = [f'scenario {name}: {duration:.3f} s simulated',
+             f"  first impact at the cap: t = {s['impact_time']:.4f} s "
+             f"({s['impacts']} impacts in all)",
              f"  steady stroke before impact: P_A = {st['p_a'] / 1e5:.3f} bar, "
              f"P_B = {st['p_b'] / 1e5:.3f} bar, Q_A = {st['q_a'] * 6e4:.2f} l/min, "
              f"Q_B = {st['q_b'] * 6e4:.2f} l/min"]
-    if "frequency_p_a" in s:
+    if 'frequency_p_a' in s:
         lines.append(f"  P_A oscillation after impact: {s['frequency_p_a']:.2f} Hz")
-    if "p2p_p_a_1s" in s:
+    if 'p2p_p_a_1s' in s:
         lines.append(f"  P_A peak-to-peak 1 s after impact: {s['p2p_p_a_1s'] / 1e5:.3f} bar")
-    return "\n".join(lines)
+    return '\n'.join(lines)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = OneLineParser(prog='hydro_rig', description=__doc__.splitlines()[0])
-    sub = parser.add_subparsers(dest="command", required=True)
+    parser = OneLineParser(prog='hydro_rig', description=__doc__.strip().splitlines()[0])
+    sub = parser.add_subparsers(dest='command', required=True)
 
-    sim = sub.add_parser("simulate", help="run a scenario offline, faster than real time")
-    sim.add_argument("--scenario", nargs="+", default=["paper"], metavar="NAME|FILE",
+    sim = sub.add_parser('simulate', help='run a scenario offline, faster than real time')
+    sim.add_argument('--scenario', nargs='+', default=['paper'], metavar='NAME|FILE',
                      help=f"built-in ({', '.join(BUILT_IN)}) or YAML file; several make a dataset")
-    sim.add_argument("--params", metavar="FILE", help="parameter YAML (flat or ROS 2 params file)")
-    sim.add_argument("--duration", type=float, metavar="S", help="simulated time [s] (default: scenario's)")
-    sim.add_argument("--rate", type=float, default=1000.0, metavar="HZ", help="sample rate [Hz]")
-    sim.add_argument("--csv", metavar="FILE", help="write t,x,v,p_a,p_b,q_a,q_b,p_prv,u_bdcv (SI, gauge)")
-    sim.add_argument("--plot", metavar="FILE.png", help="pressures [bar] and flows [l/min] vs time")
+    sim.add_argument('--params', metavar='FILE', help='parameter YAML (flat or ROS 2 params file)')
+    sim.add_argument('--duration', type=float, metavar='S',
+                     help="simulated time [s] (default: scenario's)")
+    sim.add_argument('--rate', type=float, default=1000.0, metavar='HZ', help='sample rate [Hz]')
+    sim.add_argument('--csv', metavar='FILE',
+                     help='write t,x,v,p_a,p_b,q_a,q_b,p_prv,u_bdcv (SI, gauge)')
+    sim.add_argument('--plot', metavar='FILE.png',
+                     help='pressures [bar] and flows [l/min] vs time')
     sim.set_defaults(func=cmd_simulate)
     add_dataset_arguments(sim)
 
-    par = sub.add_parser("params", help="print the resolved parameters as YAML")
-    par.add_argument("--params", metavar="FILE")
+    par = sub.add_parser('params', help='print the resolved parameters as YAML')
+    par.add_argument('--params', metavar='FILE')
     par.set_defaults(func=cmd_params)
 
     add_record_parser(sub)
@@ -180,5 +190,5 @@ def main(argv=None) -> int:
         return 130
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     sys.exit(main())

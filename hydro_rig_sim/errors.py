@@ -6,7 +6,8 @@ MAX_MESSAGE = 400
 
 
 class HydroRigError(Exception):
-    """Base of the errors the CLI and node report as one line, without a traceback.
+    """
+    Base of the errors the CLI and node report as one line, without a traceback.
 
     The message is made one line here, whatever text it quotes (a YAML key with a newline, a
     long value): runs of whitespace become one space, and it is cut at MAX_MESSAGE characters.

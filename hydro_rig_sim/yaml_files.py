@@ -1,4 +1,5 @@
-"""Reading YAML input with one-line errors that name the file and the line.
+"""
+Reading YAML input with one-line errors that name the file and the line.
 
 Input files (scenarios, parameter files) are small, flat documents: nesting deeper than
 :data:`MAX_DEPTH` levels is refused with a one-line error (it would otherwise end in Python's
@@ -48,7 +49,8 @@ def _has_huge_integer(data) -> bool:
 
 
 def nesting_depth(data) -> int:
-    """Return how deep mappings and lists nest in ``data`` (0 for a scalar), without recursion.
+    """
+    Return how deep mappings and lists nest in ``data`` (0 for a scalar), without recursion.
 
     Shared sub-trees (YAML aliases) are measured once, so a "billion laughs" document costs
     time in its size, not in its expansion.

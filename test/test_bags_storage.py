@@ -5,17 +5,14 @@ from pathlib import Path
 import subprocess
 import sys
 
-from mcap.reader import make_reader
-from mcap.records import Message
-from mcap.stream_reader import StreamReader
-import pytest
-from rosbags.rosbag2 import Reader, StoragePlugin, Writer
-
 from hydro_rig_sim.bags.mcap_storage import storage_file_name
 from hydro_rig_sim.bags.qos import qos_from_spec
 from hydro_rig_sim.bags.recovery import MCAP_MAGIC, recover_bag
 from hydro_rig_sim.bags.writer import BagWriter, message_definition, TopicSpec
 from hydro_rig_sim.errors import BagError
+from mcap.reader import make_reader
+import pytest
+from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 
 FLOAT64 = 'std_msgs/msg/Float64'
 TOPICS = ('/sensors/q_a', '/sensors/q_b')
@@ -27,11 +24,6 @@ def _payload(k):
 
 def _messages(n=50):
     return [(TOPICS[k % 2], 1_000_000 * (k + 1), _payload(k)) for k in range(n)]
-
-
-def _records(path):
-    with open(path, 'rb') as f:
-        return [r for r in StreamReader(f, skip_magic=False).records if isinstance(r, Message)]
 
 
 def _chunked_messages(path):
@@ -87,7 +79,7 @@ def test_chunk_size_bounds_what_a_crash_can_lose(tmp_path):
 
 
 def _crashed_bag(tmp_path, n=300):
-    """A recording killed after writing: closed chunks, no summary, no metadata.yaml."""
+    """Write a recording killed after writing: closed chunks, no summary, no metadata.yaml."""
     out = tmp_path / 'crashed'
     bag = BagWriter(out, [TopicSpec(t, FLOAT64, (qos_from_spec(),)) for t in TOPICS],
                     chunk_bytes=2048)

@@ -136,4 +136,4 @@ def test_csv_run_imports_no_bag_library(tmp_path):
                             timeout=300)
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip().splitlines()[-1] == "0 []"
-    assert (tmp_path / "o.csv").stat().st_size > 0
+    assert len((tmp_path / "o.csv").read_text().splitlines()) == 1 + 201   # header, 0..0.2 s

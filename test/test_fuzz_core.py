@@ -1,4 +1,5 @@
-"""Property (fuzz) tests of the core: model, sensors, scenario reader and CLI (hypothesis).
+"""
+Property (fuzz) tests of the core: model, sensors, scenario reader and CLI (hypothesis).
 
 Each property states what any input the core accepts must give, and what any input it refuses
 must give: a finite state or a clear ModelDivergedError, readings within the measuring range,
@@ -13,15 +14,14 @@ import math
 from pathlib import Path
 import tempfile
 
-from hypothesis import assume, given, HealthCheck, settings, strategies as st
-import numpy as np
-import yaml
-
 from hydro_rig_sim.cli import main
 from hydro_rig_sim.errors import ModelDivergedError, ParameterError, ScenarioError
 from hydro_rig_sim.model import Rig, RigParameters
 from hydro_rig_sim.scenarios import load_scenario, Scenario
-from hydro_rig_sim.sensors import (DECIMATION_MAX, KIND_LIMITS, SensorBank, SensorParameters)
+from hydro_rig_sim.sensors import DECIMATION_MAX, KIND_LIMITS, SensorBank, SensorParameters
+from hypothesis import assume, given, HealthCheck, settings, strategies as st
+import numpy as np
+import yaml
 
 FUZZ = settings(derandomize=True, deadline=None, database=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
@@ -41,7 +41,8 @@ def _in_bounds(low, high, ends):
 
 @st.composite
 def rig_parameters(draw):
-    """Accepted RigParameters: each field its default or anything within its declared range.
+    """
+    Draw accepted RigParameters: each field its default or anything within its range.
 
     The cross-field rules (P_t, E(P) > 0, the dt limit) refuse some draws; those fall back to
     the defaults. dt is then drawn within what the stiffest mode allows.

@@ -96,7 +96,7 @@ def test_ros_ranges_never_refuse_what_the_core_accepts():
 
 
 def test_prefixed_core_errors_name_the_ros_parameter():
-    with pytest.raises(ParameterError, match=r"^plant\.m: must be > 0"):
+    with pytest.raises(ParameterError, match=r"^plant\.m: must be within \[0\.1, 1e\+04\] kg"):
         P.rig_parameters({"plant.m": -1.0})
     with pytest.raises(ParameterError, match=r"^sensors\.q_b\.noise_sigma:"):
         P.sensor_parameters("q_b", {"noise_sigma": -1.0})

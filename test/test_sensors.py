@@ -55,7 +55,7 @@ def test_default_sensor_set_and_values():
         assert p.range_min == -1e-3 and p.range_max == 1e-3
         assert p.quantization == pytest.approx(2e-3 / 2**16)
         assert 0 < p.noise_sigma < 0.01 * 1e-3
-        assert math.isfinite(p.bandwidth_hz) and p.bandwidth_hz > 0
+        assert p.bandwidth_hz == 50.0
 
 
 def test_defaults_are_near_ideal_sensor_and_metadata():

@@ -1,4 +1,5 @@
-"""rosbag2 (v9, MCAP) support: offline bags, datasets, live recording, plotting.
+"""
+rosbag2 (v9, MCAP) support: offline bags, datasets, live recording, plotting.
 
 >>> from hydro_rig_sim.bags import write_offline_bag, run_dataset, record, recover_bag, plot_file
 

@@ -147,10 +147,12 @@ def _prepare(case: Case):
 
 
 def _with_supply(sc, supply: float, params):
+    from hydro_rig_sim.constants import command_limits
     from hydro_rig_sim.errors import ParameterError
 
-    if not 0.0 <= supply <= params.p_prv_max:
-        raise ParameterError(f'supply: {supply:g} Pa outside [0, p_prv_max={params.p_prv_max:g}]')
+    low, high = command_limits('prv', params.p_prv_max)
+    if not low <= supply <= high:
+        raise ParameterError(f'supply: {supply:.3g} Pa outside [{low:.3g}, p_prv_max={high:.3g}]')
     prof = sc.prv_setpoint
     peak = max(prof.values)
     values = (tuple(v * supply / peak for v in prof.values) if peak > 0

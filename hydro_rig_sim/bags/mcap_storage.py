@@ -1,11 +1,12 @@
-"""The one place that relies on rosbags internals: a Jazzy-compatible MCAP storage plugin.
+"""
+The one place that relies on rosbags internals: a Jazzy-compatible MCAP storage plugin.
 
 rosbags' public API (``rosbags.rosbag2.Writer``) takes storage plugins through
 ``Writer.STORAGE_PLUGINS`` (its ``StorageWriter`` protocol). This module registers a subclass of
 rosbags' own ``McapWriter`` that differs in three ways, none of which the public API offers:
 
 * the storage file is ``<bag>/<bag>_0.mcap`` (rosbags writes ``<bag>.mcap``, which does not
-  match the ``.+_(\\d+)\\.<ext>`` pattern of ``ros2 bag reindex``);
+  match the ``<name>_<N>.<ext>`` pattern of ``ros2 bag reindex``);
 * each channel's metadata holds ``offered_qos_profiles`` *and* ``topic_type_hash``, as Jazzy's
   ``rosbag2_storage_mcap`` writes and reads them back;
 * chunks close at a configurable size and are flushed to the OS at once, so a killed recorder
@@ -24,8 +25,8 @@ import os
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2 import storage_mcap as _mcap_storage
+from rosbags.rosbag2 import StoragePlugin, Writer
 
 if TYPE_CHECKING:
     from rosbags.interfaces import Connection

@@ -30,7 +30,8 @@ def _duration_ns(value) -> int:
 
 
 def qos_to_rosbags(profile) -> Qos:
-    """Convert an ``rclpy.qos.QoSProfile`` (e.g. from ``get_publishers_info_by_topic``).
+    """
+    Convert an ``rclpy.qos.QoSProfile`` (e.g. from ``get_publishers_info_by_topic``).
 
     Integer policy values are shared between rmw and rosbags' enums (rmw_qos_*_policy_e).
     """
@@ -70,7 +71,8 @@ def qos_from_spec(reliable: bool = True, depth: int = 10, transient_local: bool 
 
 
 def qos_as_discovered(qos: Qos) -> Qos:
-    """Return the offered QoS as another participant sees it through discovery.
+    """
+    Return the offered QoS as another participant sees it through discovery.
 
     DDS discovery does not carry the history policy, so rmw reports ``history: unknown,
     depth: 0`` for remote publishers; this is exactly what ``ros2 bag record`` (and our live

@@ -1,4 +1,5 @@
-"""Recovering a crashed recording: an MCAP file without summary and no metadata.yaml.
+"""
+Recovering a crashed recording: an MCAP file without summary and no metadata.yaml.
 
 Reads with the ``mcap`` package's non-seeking reader (public API), which needs neither summary
 nor footer, and rewrites every complete message with :class:`~hydro_rig_sim.bags.writer.BagWriter`.
@@ -25,7 +26,8 @@ MCAP_MAGIC = b'\x89MCAP0\r\n'
 
 
 def read_mcap_messages(mcap_path: Path | str) -> Iterator[tuple]:
-    """Yield ``(schema, channel, message)`` from an MCAP file, complete or truncated.
+    """
+    Yield ``(schema, channel, message)`` from an MCAP file, complete or truncated.
 
     Uses the ``mcap`` package's non-seeking (linear) reader, which needs neither summary nor
     footer; the first record that does not decode (the torn tail of a crash) ends the
@@ -82,7 +84,8 @@ def _copy_messages(src: Path, writer: BagWriter) -> dict:
 
 
 def recover_bag(bag_dir: Path | str) -> dict:
-    """Turn a crashed recording (MCAP without summary, no metadata.yaml) into a complete bag.
+    """
+    Turn a crashed recording (MCAP without summary, no metadata.yaml) into a complete bag.
 
     Every message up to the last complete record is copied, with its channel's QoS and type,
     into a fresh MCAP with summary and a ``metadata.yaml``; the original file is kept as

@@ -1,4 +1,5 @@
-"""rosbag2 storage, by job (kept as one import point for the bag tools and tests).
+"""
+rosbag2 storage, by job (kept as one import point for the bag tools and tests).
 
 * :mod:`hydro_rig_sim.bags.qos`: QoS conversion rclpy <-> rosbags <-> metadata.yaml;
 * :mod:`hydro_rig_sim.bags.mcap_storage`: the Jazzy-compatible MCAP storage plugin (the only

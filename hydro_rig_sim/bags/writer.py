@@ -1,4 +1,5 @@
-"""Writing rosbag2 (version 9, MCAP storage) bags from serialized CDR messages.
+"""
+Writing rosbag2 (version 9, MCAP storage) bags from serialized CDR messages.
 
 Built on ``rosbags.rosbag2.Writer`` with the Jazzy-compatible MCAP storage of
 :mod:`hydro_rig_sim.bags.mcap_storage`. ``metadata.yaml`` is written only by
@@ -14,13 +15,12 @@ from pathlib import Path
 import tempfile
 from typing import Iterable, Mapping, TYPE_CHECKING
 
-from rosbags.rosbag2 import StoragePlugin, WriterError
-from rosbags.typesys import get_typestore, Stores
-
 from hydro_rig_sim.bags.mcap_storage import (DEFAULT_CHUNK_BYTES, JazzyMcapWriter, JazzyWriter,
                                              storage_file_name)
 from hydro_rig_sim.bags.qos import Qos
 from hydro_rig_sim.errors import BagError
+from rosbags.rosbag2 import StoragePlugin, WriterError
+from rosbags.typesys import get_typestore, Stores
 
 if TYPE_CHECKING:
     from rosbags.interfaces import Connection
@@ -55,7 +55,8 @@ _NO_PADDING = {'std_msgs/msg/Float64', 'rosgraph_msgs/msg/Clock'}
 
 
 def canonical_cdr(msgtype: str, data: bytes) -> bytes:
-    """Return the same CDR message with its alignment padding bytes zeroed.
+    """
+    Return the same CDR message with its alignment padding bytes zeroed.
 
     ``rclpy.serialization.serialize_message`` (Fast CDR) leaves padding bytes uninitialized
     (heap garbage), so two serializations of one message may differ byte-wise. A round trip
@@ -82,7 +83,8 @@ class TopicSpec:
 
 
 class BagWriter:
-    """Write a rosbag2 v9 MCAP bag from already serialized CDR messages.
+    """
+    Write a rosbag2 v9 MCAP bag from already serialized CDR messages.
 
     >>> with BagWriter(path, topics) as bag:
     ...     bag.write('/sensors/p_a', stamp_ns, cdr_bytes)
@@ -93,7 +95,8 @@ class BagWriter:
                  custom_data: Mapping[str, str] | None = None) -> None:
         self.path = Path(path)
         check_output_dir(self.path)
-        self._writer = JazzyWriter(self.path, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
+        self._writer = JazzyWriter(self.path, version=BAG_VERSION,
+                                   storage_plugin=StoragePlugin.MCAP)
         for key, value in (custom_data or {}).items():
             self._writer.set_custom_data(str(key), str(value))
         self._chunk_bytes = int(chunk_bytes)
@@ -115,7 +118,7 @@ class BagWriter:
             self.abort()
         return False
 
-    def open(self) -> None:
+    def open(self) -> None:  # noqa: A003 - BagWriter's public API (offline.py, recorder.py)
         try:
             self._writer.open()
         except (WriterError, OSError) as err:

@@ -1,4 +1,5 @@
-"""Sample-by-sample emulation of the rig's pressure and flow sensors (plain numpy, no ROS).
+"""
+Sample-by-sample emulation of the rig's pressure and flow sensors (plain numpy, no ROS).
 
 Signal chain (per sensor, per tick, tick period ``dt = 1 / tick_rate_hz``):
 
@@ -33,10 +34,9 @@ import numbers
 import operator
 from typing import Any, Mapping
 
-import numpy as np
-
 from hydro_rig_sim.errors import ParameterError
 from hydro_rig_sim.sensors.parameters import sensor_kind, SensorParameters
+import numpy as np
 
 
 def _name_spawn_key(name: str) -> tuple[int, ...]:
@@ -78,7 +78,8 @@ class _Channel:
 
 
 class SensorBank:
-    """A set of named sensors sharing one tick rate and one seed.
+    """
+    A set of named sensors sharing one tick rate and one seed.
 
     ``sample(tick_index, truth)`` must be called once per tick, in order
     (every call advances the filters by one tick period); ``tick_index``
@@ -127,7 +128,7 @@ class SensorBank:
 
     @property
     def parameters(self) -> dict[str, SensorParameters]:
-        """Return the current parameters (a copy of the mapping; values are immutable)."""
+        """Return a copy of the current parameters by name (the values are immutable)."""
         return {n: ch.params for n, ch in self._channels.items()}
 
     def variance(self, name: str) -> float:
@@ -147,7 +148,8 @@ class SensorBank:
         ch.alpha = self._alpha(params)
 
     def reset(self) -> None:
-        """Go back to the state after construction (filters unset, noise re-seeded).
+        """
+        Go back to the state after construction (filters unset, noise re-seeded).
 
         The current parameters are kept.
         """
@@ -158,7 +160,8 @@ class SensorBank:
 
     # -------------------------------------------------------------- sampling
     def sample(self, tick_index: int, truth: Mapping[str, float]) -> dict[str, float | None]:
-        """Advance every sensor by one tick with input ``truth[name]``; return the readings.
+        """
+        Advance every sensor by one tick with input ``truth[name]``; return the readings.
 
         Returns ``{name: reading or None}`` (None = sample not due this tick).
         Extra keys in ``truth`` are ignored; a missing sensor raises KeyError,

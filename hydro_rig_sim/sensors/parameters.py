@@ -1,4 +1,5 @@
-"""Parameters of one emulated sensor, each field with its physical range declared once.
+"""
+Parameters of one emulated sensor, each field with its physical range declared once.
 
 SI units: pressures in Pa *gauge*, flows in m^3/s, frequencies in Hz. The signal chain that
 uses them is described in :mod:`hydro_rig_sim.sensors.bank`.
@@ -88,7 +89,8 @@ _SIGNAL = KIND_LIMITS['signal']
 
 @dataclass(frozen=True)
 class SensorParameters:
-    """Parameters of one emulated sensor (SI units, bounds on each field).
+    """
+    Parameters of one emulated sensor (SI units, bounds on each field).
 
     The field defaults are a near-ideal sensor: every tick, no noise, no bias, no quantization,
     a +-1e9 range and a pass-through filter. Construction validates (an invalid instance cannot
@@ -134,7 +136,8 @@ class SensorParameters:
         return self.range_max - self.range_min
 
     def validate(self, kind: str = 'signal') -> SensorParameters:
-        """Check every field; raise ``ParameterError('<field>: ...')`` on the first bad one.
+        """
+        Check every field; raise ``ParameterError('<field>: ...')`` on the first bad one.
 
         ``kind`` ('pressure', 'flow', 'signal') adds the range limits of that kind of sensor.
         Returns ``self``.
@@ -175,7 +178,8 @@ class SensorParameters:
     @classmethod
     def from_mapping(cls, mapping: Mapping[str, Any], base: SensorParameters | None = None,
                      kind: str = 'signal') -> SensorParameters:
-        """Build from ``{field: value}`` (parsed YAML, ROS parameters); missing keys from base.
+        """
+        Build from ``{field: value}`` (parsed YAML, ROS parameters); missing keys from base.
 
         Unknown keys raise ``ParameterError`` naming them and listing the valid ones; ``kind``
         as in :meth:`validate`.
@@ -199,7 +203,8 @@ class SensorParameters:
 
     @classmethod
     def ranges(cls, kind: str = 'signal') -> dict[str, tuple[float, float]]:
-        """Return ``{field: (low, high)}``: the widest values a sensor of ``kind`` may take.
+        """
+        Return ``{field: (low, high)}``: the widest values a sensor of ``kind`` may take.
 
         Inclusive outer limits for ROS descriptors; span-relative bounds are taken at the
         widest span of the kind. validate() stays the authority.
