@@ -383,7 +383,7 @@ def test_parameters_declared_with_descriptors(h):
         assert node.get_parameter(f"plant.{name}").value == getattr(RigParameters.defaults(), name)
     assert node.describe_parameter("plant.m").read_only
     assert not node.describe_parameter("plant.tau_prv").read_only
-    assert node.describe_parameter("plant.m").floating_point_range[0].from_value == 0.0
+    assert node.describe_parameter("plant.m").floating_point_range[0].from_value == 0.1   # the declared range of m
     d = node.describe_parameter("sensors.p_a.decimation")
     assert d.integer_range[0].from_value == 1 and not d.read_only
     for name in ("sample_rate_hz", "ambient_pressure", "seed", "publish_ground_truth",
@@ -445,7 +445,7 @@ def test_decimated_sensor_publishes_only_when_due(h):
 
 
 @pytest.mark.parametrize("param, message", [
-    ("plant.m:=-1.0", "plant.m: must be > 0"),
+    ("plant.m:=-1.0", "plant.m: must be within [0.1, 1e+04] kg"),
     ("plant.m:=abc", "plant.m: must be of type double"),
     ("plant.mass:=1.0", "plant.mass: unknown parameter"),
     ("sensors.q_a.decimation:=0", "sensors.q_a.decimation:"),

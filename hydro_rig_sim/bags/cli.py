@@ -1,7 +1,8 @@
-"""argparse wiring for the bag commands of ``hydro_rig`` (called from hydro_rig_sim/cli.py).
+"""
+argparse wiring for the bag commands of ``hydro_rig`` (called from hydro_rig_sim/cli.py).
 
-* ``add_record_parser(subparsers)``  -> ``hydro_rig record [--out DIR] [--duration S] [TOPIC ...]``
-* ``add_plot_parser(subparsers)``    -> ``hydro_rig plot BAG_OR_CSV [--out FILE.png] [--topics ...]``
+* ``add_record_parser(subparsers)``: ``hydro_rig record [--out DIR] [--duration S] [TOPIC ...]``
+* ``add_plot_parser(subparsers)``: ``hydro_rig plot BAG_OR_CSV [--out FILE.png] [--topics ...]``
 * ``add_dataset_arguments(parser)``  -> ``--bag/--sweep/--seeds/--jobs/...`` on ``simulate``;
   ``simulate_to_bags(args, params)`` runs them (``args.bag`` set).
 
@@ -11,10 +12,10 @@ one line and exits non-zero.
 
 from __future__ import annotations
 
+from pathlib import Path
 import shlex
 import sys
 import time
-from pathlib import Path
 
 from hydro_rig_sim.constants import ATMOSPHERIC_PRESSURE
 from hydro_rig_sim.errors import BagError
@@ -30,13 +31,13 @@ def _default_bag_name() -> str:
 
 def add_record_parser(subparsers):
     p = subparsers.add_parser(
-        'record', help='record the rig node\'s topics into a rosbag2 (MCAP) bag',
+        'record', help="record the rig node's topics into a rosbag2 (MCAP) bag",
         description='Record topics of a running hydro_rig node into a new rosbag2 v9 bag '
                     '(MCAP storage). Default: every topic of the topic table that the node '
                     'publishes (any namespace). Ctrl-C or SIGTERM finishes the bag.')
     p.add_argument('topics', nargs='*', metavar='TOPIC',
-                   help='topics to record (relative names resolve in the rig node\'s namespace); '
-                        'default: all the rig publishes')
+                   help="topics to record (relative names resolve in the rig node's "
+                        'namespace); default: all the rig publishes')
     p.add_argument('--out', '-o', metavar='DIR',
                    help='new bag directory (default: rosbag2_<date>-<time>)')
     p.add_argument('--duration', '-d', type=float, metavar='S',
@@ -82,7 +83,8 @@ def cmd_record(args) -> int:
     except Exception as err:  # rclpy / DDS failures: one line, not a traceback
         raise BagError(f'record failed: {type(err).__name__}: {err}') from None
     print(f'bag {result.path}: {result.messages} messages on {len(result.counts)} topics, '
-          f'{result.elapsed_s:.1f} s, {result.bytes / 1e6:.2f} MB (stopped by {result.stopped_by})')
+          f'{result.elapsed_s:.1f} s, {result.bytes / 1e6:.2f} MB '
+          f'(stopped by {result.stopped_by})')
     return 0
 
 
@@ -95,7 +97,7 @@ def add_plot_parser(subparsers):
         'plot', help='plot pressures [bar] and flows [l/min] from a bag or simulate CSV',
         description='Pressures (bar gauge; bags hold absolute Pa, ambient is subtracted) and '
                     'flows (l/min) against time: P_A/P_B, Q_A/Q_B and P_PRV panels as in the '
-                    'paper\'s Figs. 3, 4, 6 and 7; sensors and ground truth overlaid.')
+                    "paper's Figs. 3, 4, 6 and 7; sensors and ground truth overlaid.")
     p.add_argument('source', metavar='BAG_OR_CSV', help='bag directory (or its .mcap) or CSV')
     p.add_argument('--out', '-o', metavar='FILE.png', help='default: <source>.png')
     p.add_argument('--topics', nargs='+', metavar='TOPIC',
@@ -144,7 +146,7 @@ def add_dataset_arguments(parser) -> None:
 
 
 def simulate_to_bags(args, params=None) -> int:
-    """Handler for ``simulate --bag DIR``; ``params``: the resolved RigParameters (--params)."""
+    """Run ``simulate --bag DIR``; ``params``: the resolved RigParameters (--params)."""
     from .dataset import parse_seeds, run_dataset
     from .offline import write_offline_bag
 
@@ -153,7 +155,8 @@ def simulate_to_bags(args, params=None) -> int:
     seeds = parse_seeds(str(args.seed) if args.seed is not None else args.seeds)
     rate = getattr(args, 'rate', 1000.0)
     base = _overrides(params)
-    scenarios = list(args.scenario) if isinstance(args.scenario, (list, tuple)) else [args.scenario]
+    scenarios = (list(args.scenario) if isinstance(args.scenario, (list, tuple))
+                 else [args.scenario])
     if len(scenarios) == 1 and not args.sweep and len(seeds) == 1:
         from hydro_rig_sim.bags.offline import make_emulator
         from hydro_rig_sim.scenarios import load_scenario
@@ -180,12 +183,12 @@ def simulate_to_bags(args, params=None) -> int:
     if failed:
         print(f'hydro_rig: error: {len(failed)} case(s) failed, first: {failed[0]["case_id"]}: '
               f'{failed[0]["status"]}', file=sys.stderr)
-        return 1
+        return 2
     return 0
 
 
 def _overrides(params) -> dict:
-    """RigParameters -> {name: value} of the fields that differ from the defaults."""
+    """Return ``{name: value}`` of the RigParameters fields that differ from the defaults."""
     if params is None:
         return {}
     from hydro_rig_sim.model import RigParameters

@@ -139,7 +139,7 @@ class RigParameters:
                  f.metadata["live"], f.metadata["source"]) for f in dataclasses.fields(cls)]
 
     def bulk_modulus(self, p: float) -> float:
-        """Eq. (3) at gauge pressure p [Pa] (model/bulk_modulus.py); NaN where log10 is undefined."""
+        """Eq. (3) at gauge pressure p [Pa], by model/bulk_modulus.py; NaN where undefined."""
         arg = self.c2 * p / self.P_max + self.c3
         if not arg > 0:
             return float("nan")

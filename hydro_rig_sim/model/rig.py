@@ -55,10 +55,10 @@ def check_state(state: RigState, params: RigParameters) -> None:
         if not np.isfinite(value):
             raise ParameterError(f'initial state {name}: must be finite (got {value})')
     q_max = params.A_i * V_LINE_MAX
+    q_text = f'[-{q_max:.3g}, {q_max:.3g}] m^3/s (A_i x {V_LINE_MAX:g} m/s)'
     limits = {'x': (0.0, params.L, f'[0, L={params.L:.3g}] m'),
               'v': (-V_MAX, V_MAX, f'[-{V_MAX:g}, {V_MAX:g}] m/s'),
-              'q_a': (-q_max, q_max, f'[-{q_max:.3g}, {q_max:.3g}] m^3/s (A_i x {V_LINE_MAX:g} m/s)'),
-              'q_b': (-q_max, q_max, f'[-{q_max:.3g}, {q_max:.3g}] m^3/s (A_i x {V_LINE_MAX:g} m/s)'),
+              'q_a': (-q_max, q_max, q_text), 'q_b': (-q_max, q_max, q_text),
               'spool': (-1.0, 1.0, '[-1, 1]')}
     for name in ('p_a', 'p_b', 'p_prv'):
         limits[name] = (params.P_v, params.P_max,
