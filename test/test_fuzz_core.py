@@ -15,10 +15,12 @@ from pathlib import Path
 import tempfile
 
 from hydro_rig_sim.cli import main
+from hydro_rig_sim.emulator import RigEmulator
 from hydro_rig_sim.errors import ModelDivergedError, ParameterError, ScenarioError
 from hydro_rig_sim.model import Rig, RigParameters
 from hydro_rig_sim.scenarios import load_scenario, Scenario
-from hydro_rig_sim.sensors import DECIMATION_MAX, KIND_LIMITS, SensorBank, SensorParameters
+from hydro_rig_sim.sensors import (DECIMATION_MAX, default_sensor_parameters, KIND_LIMITS,
+                                   SensorBank, SensorParameters)
 from hypothesis import assume, given, HealthCheck, settings, strategies as st
 import numpy as np
 import yaml
@@ -78,6 +80,33 @@ def test_model_state_stays_finite_within_the_stroke_or_diverges_clearly(params, 
         assert np.all(np.isfinite(y)), (params, y)
         assert 0.0 <= rig.state.x <= params.L
         assert abs(rig.state.spool) <= 1.0 + 1e-12
+
+
+ANY_COMMAND = st.one_of(st.floats(allow_nan=True, allow_infinity=True),
+                        st.floats(-2.0, 2.0), st.floats(-1e7, 1e8))
+
+
+@given(params=rig_parameters(), rate=st.sampled_from([100.0, 1000.0, 5000.0]),
+       commands=st.lists(st.tuples(ANY_COMMAND, ANY_COMMAND), min_size=1, max_size=30))
+@settings(FUZZ, max_examples=30)
+def test_emulator_ticks_give_finite_samples_for_any_commands(params, rate, commands):
+    """Commands as a careless client sends them (NaN, inf, out of range) never reach the state."""
+    emu = RigEmulator(params, sample_rate_hz=rate, seed=1)
+    sensors = default_sensor_parameters()
+    for prv, bdcv in commands:
+        emu.command_prv(prv)
+        emu.command_bdcv(bdcv)
+        assert 0.0 <= emu.prv_setpoint <= params.p_prv_max and -1.0 <= emu.bdcv_command <= 1.0
+        try:
+            sample = emu.tick()
+        except ModelDivergedError as exc:
+            assert '\n' not in str(exc)
+            return
+        truth = ('p_a', 'p_b', 'p_prv', 'q_a', 'q_b', 'x', 'v', 'force')
+        assert all(math.isfinite(float(sample.truth[k])) for k in truth)
+        for name, reading in sample.sensors.items():
+            p = sensors[name]
+            assert reading is None or p.range_min <= reading <= p.range_max
 
 
 @st.composite

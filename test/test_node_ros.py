@@ -383,7 +383,7 @@ def test_parameters_declared_with_descriptors(h):
         assert node.get_parameter(f"plant.{name}").value == getattr(RigParameters.defaults(), name)
     assert node.describe_parameter("plant.m").read_only
     assert not node.describe_parameter("plant.tau_prv").read_only
-    assert node.describe_parameter("plant.m").floating_point_range[0].from_value == 0.1   # the declared range of m
+    assert node.describe_parameter("plant.m").floating_point_range[0].from_value == 0.1
     d = node.describe_parameter("sensors.p_a.decimation")
     assert d.integer_range[0].from_value == 1 and not d.read_only
     for name in ("sample_rate_hz", "ambient_pressure", "seed", "publish_ground_truth",
