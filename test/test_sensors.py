@@ -503,3 +503,20 @@ def test_missing_truth_raises_extra_keys_ignored():
         bank.sample(0, {k: v for k, v in TRUTH.items() if k != "p_prv"})
     out = bank.sample(0, dict(TRUTH, x=0.1, v=0.2, force=3.0, contact=0))
     assert set(out) == set(NAMES)
+
+
+def test_readme_sensor_table_shows_the_declared_ranges():
+    from pathlib import Path
+
+    table = {}
+    for line in (Path(__file__).parents[1] / "README.md").read_text().splitlines():
+        cells = [c.strip() for c in line.split("|")]
+        if len(cells) == 7 and cells[1].startswith("`") and cells[1].strip("`") in \
+                SensorParameters().as_dict():
+            table[cells[1].strip("`")] = cells[4]
+    assert set(table) == {"noise_sigma", "bias", "quantization", "bandwidth_hz", "decimation"}
+    assert table["noise_sigma"].startswith(SensorParameters.range_text("noise_sigma"))
+    assert table["bias"].startswith(SensorParameters.range_text("bias"))
+    assert table["bandwidth_hz"].startswith(SensorParameters.range_text("bandwidth_hz"))
+    assert "[1, 10000]" in table["decimation"] and DECIMATION_MAX == 10000
+    assert table["quantization"].startswith("0 (off) or [2^-32, 0.25] x span")
