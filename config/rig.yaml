@@ -57,42 +57,42 @@
       dt: 2.0e-05  # integration step (W-method, fixed) [s]; source: numerical: see benchmarks/bench_model.py; read-only at run time
     sensors:
       p_a:
-        decimation: 1  # sensor p_a: a sample is output when tick_index % decimation == 0; integer >= 1 [ticks]; live-changeable
-        noise_sigma: 15250.0  # sensor p_a: standard deviation of the additive white Gaussian noise; >= 0 [Pa, gauge]; live-changeable
-        bias: 0.0  # sensor p_a: constant offset added to every sample [Pa, gauge]; live-changeable
-        quantization: 93.07861328125  # sensor p_a: ADC step; output is rounded to the nearest multiple (0 = off); >= 0 [Pa, gauge]; live-changeable
-        range_min: -100000.0  # sensor p_a: lower saturation limit (-inf = none) [Pa, gauge]; live-changeable
-        range_max: 6000000.0  # sensor p_a: upper saturation limit (inf = none); > range_min [Pa, gauge]; live-changeable
-        bandwidth_hz: 233.1327683773732  # sensor p_a: -3 dB corner of the first-order low-pass (inf = no filter); > 0 [Hz]; live-changeable
+        decimation: 1  # sensor p_a: a sample is output when tick_index % decimation == 0; range [1, 1e+04] ticks [ticks]; live-changeable
+        noise_sigma: 15250.0  # sensor p_a: standard deviation of the additive white Gaussian noise; range [0, 0.1] x span [Pa, gauge]; live-changeable
+        bias: 0.0  # sensor p_a: constant offset added to every sample; range [-1, 1] x span [Pa, gauge]; live-changeable
+        quantization: 93.07861328125  # sensor p_a: ADC step; output is rounded to the nearest multiple (0 = off); range [2.33e-10, 0.25] x span or 0 (off) [Pa, gauge]; live-changeable
+        range_min: -100000.0  # sensor p_a: lower saturation limit of the measuring range; range pressure [-1.01e+05, 1e+08] Pa, span >= 1e+03, flow [-0.01, 0.01] m^3/s, span >= 1e-07 [Pa, gauge]; live-changeable
+        range_max: 6000000.0  # sensor p_a: upper saturation limit of the measuring range; range pressure [-1.01e+05, 1e+08] Pa, span >= 1e+03, flow [-0.01, 0.01] m^3/s, span >= 1e-07 [Pa, gauge]; live-changeable
+        bandwidth_hz: 233.1327683773732  # sensor p_a: -3 dB corner of the first-order low-pass; range [0.001, 1e+06] Hz [Hz]; live-changeable
       p_b:
-        decimation: 1  # sensor p_b: a sample is output when tick_index % decimation == 0; integer >= 1 [ticks]; live-changeable
-        noise_sigma: 15250.0  # sensor p_b: standard deviation of the additive white Gaussian noise; >= 0 [Pa, gauge]; live-changeable
-        bias: 0.0  # sensor p_b: constant offset added to every sample [Pa, gauge]; live-changeable
-        quantization: 93.07861328125  # sensor p_b: ADC step; output is rounded to the nearest multiple (0 = off); >= 0 [Pa, gauge]; live-changeable
-        range_min: -100000.0  # sensor p_b: lower saturation limit (-inf = none) [Pa, gauge]; live-changeable
-        range_max: 6000000.0  # sensor p_b: upper saturation limit (inf = none); > range_min [Pa, gauge]; live-changeable
-        bandwidth_hz: 233.1327683773732  # sensor p_b: -3 dB corner of the first-order low-pass (inf = no filter); > 0 [Hz]; live-changeable
+        decimation: 1  # sensor p_b: a sample is output when tick_index % decimation == 0; range [1, 1e+04] ticks [ticks]; live-changeable
+        noise_sigma: 15250.0  # sensor p_b: standard deviation of the additive white Gaussian noise; range [0, 0.1] x span [Pa, gauge]; live-changeable
+        bias: 0.0  # sensor p_b: constant offset added to every sample; range [-1, 1] x span [Pa, gauge]; live-changeable
+        quantization: 93.07861328125  # sensor p_b: ADC step; output is rounded to the nearest multiple (0 = off); range [2.33e-10, 0.25] x span or 0 (off) [Pa, gauge]; live-changeable
+        range_min: -100000.0  # sensor p_b: lower saturation limit of the measuring range; range pressure [-1.01e+05, 1e+08] Pa, span >= 1e+03, flow [-0.01, 0.01] m^3/s, span >= 1e-07 [Pa, gauge]; live-changeable
+        range_max: 6000000.0  # sensor p_b: upper saturation limit of the measuring range; range pressure [-1.01e+05, 1e+08] Pa, span >= 1e+03, flow [-0.01, 0.01] m^3/s, span >= 1e-07 [Pa, gauge]; live-changeable
+        bandwidth_hz: 233.1327683773732  # sensor p_b: -3 dB corner of the first-order low-pass; range [0.001, 1e+06] Hz [Hz]; live-changeable
       p_prv:
-        decimation: 1  # sensor p_prv: a sample is output when tick_index % decimation == 0; integer >= 1 [ticks]; live-changeable
-        noise_sigma: 15250.0  # sensor p_prv: standard deviation of the additive white Gaussian noise; >= 0 [Pa, gauge]; live-changeable
-        bias: 0.0  # sensor p_prv: constant offset added to every sample [Pa, gauge]; live-changeable
-        quantization: 93.07861328125  # sensor p_prv: ADC step; output is rounded to the nearest multiple (0 = off); >= 0 [Pa, gauge]; live-changeable
-        range_min: -100000.0  # sensor p_prv: lower saturation limit (-inf = none) [Pa, gauge]; live-changeable
-        range_max: 6000000.0  # sensor p_prv: upper saturation limit (inf = none); > range_min [Pa, gauge]; live-changeable
-        bandwidth_hz: 233.1327683773732  # sensor p_prv: -3 dB corner of the first-order low-pass (inf = no filter); > 0 [Hz]; live-changeable
+        decimation: 1  # sensor p_prv: a sample is output when tick_index % decimation == 0; range [1, 1e+04] ticks [ticks]; live-changeable
+        noise_sigma: 15250.0  # sensor p_prv: standard deviation of the additive white Gaussian noise; range [0, 0.1] x span [Pa, gauge]; live-changeable
+        bias: 0.0  # sensor p_prv: constant offset added to every sample; range [-1, 1] x span [Pa, gauge]; live-changeable
+        quantization: 93.07861328125  # sensor p_prv: ADC step; output is rounded to the nearest multiple (0 = off); range [2.33e-10, 0.25] x span or 0 (off) [Pa, gauge]; live-changeable
+        range_min: -100000.0  # sensor p_prv: lower saturation limit of the measuring range; range pressure [-1.01e+05, 1e+08] Pa, span >= 1e+03, flow [-0.01, 0.01] m^3/s, span >= 1e-07 [Pa, gauge]; live-changeable
+        range_max: 6000000.0  # sensor p_prv: upper saturation limit of the measuring range; range pressure [-1.01e+05, 1e+08] Pa, span >= 1e+03, flow [-0.01, 0.01] m^3/s, span >= 1e-07 [Pa, gauge]; live-changeable
+        bandwidth_hz: 233.1327683773732  # sensor p_prv: -3 dB corner of the first-order low-pass; range [0.001, 1e+06] Hz [Hz]; live-changeable
       q_a:
-        decimation: 1  # sensor q_a: a sample is output when tick_index % decimation == 0; integer >= 1 [ticks]; live-changeable
-        noise_sigma: 5.0e-06  # sensor q_a: standard deviation of the additive white Gaussian noise; >= 0 [m^3/s]; live-changeable
-        bias: 0.0  # sensor q_a: constant offset added to every sample [m^3/s]; live-changeable
-        quantization: 3.0517578125e-08  # sensor q_a: ADC step; output is rounded to the nearest multiple (0 = off); >= 0 [m^3/s]; live-changeable
-        range_min: -0.001  # sensor q_a: lower saturation limit (-inf = none) [m^3/s]; live-changeable
-        range_max: 0.001  # sensor q_a: upper saturation limit (inf = none); > range_min [m^3/s]; live-changeable
-        bandwidth_hz: 50.0  # sensor q_a: -3 dB corner of the first-order low-pass (inf = no filter); > 0 [Hz]; live-changeable
+        decimation: 1  # sensor q_a: a sample is output when tick_index % decimation == 0; range [1, 1e+04] ticks [ticks]; live-changeable
+        noise_sigma: 5.0e-06  # sensor q_a: standard deviation of the additive white Gaussian noise; range [0, 0.1] x span [m^3/s]; live-changeable
+        bias: 0.0  # sensor q_a: constant offset added to every sample; range [-1, 1] x span [m^3/s]; live-changeable
+        quantization: 3.0517578125e-08  # sensor q_a: ADC step; output is rounded to the nearest multiple (0 = off); range [2.33e-10, 0.25] x span or 0 (off) [m^3/s]; live-changeable
+        range_min: -0.001  # sensor q_a: lower saturation limit of the measuring range; range pressure [-1.01e+05, 1e+08] Pa, span >= 1e+03, flow [-0.01, 0.01] m^3/s, span >= 1e-07 [m^3/s]; live-changeable
+        range_max: 0.001  # sensor q_a: upper saturation limit of the measuring range; range pressure [-1.01e+05, 1e+08] Pa, span >= 1e+03, flow [-0.01, 0.01] m^3/s, span >= 1e-07 [m^3/s]; live-changeable
+        bandwidth_hz: 50.0  # sensor q_a: -3 dB corner of the first-order low-pass; range [0.001, 1e+06] Hz [Hz]; live-changeable
       q_b:
-        decimation: 1  # sensor q_b: a sample is output when tick_index % decimation == 0; integer >= 1 [ticks]; live-changeable
-        noise_sigma: 5.0e-06  # sensor q_b: standard deviation of the additive white Gaussian noise; >= 0 [m^3/s]; live-changeable
-        bias: 0.0  # sensor q_b: constant offset added to every sample [m^3/s]; live-changeable
-        quantization: 3.0517578125e-08  # sensor q_b: ADC step; output is rounded to the nearest multiple (0 = off); >= 0 [m^3/s]; live-changeable
-        range_min: -0.001  # sensor q_b: lower saturation limit (-inf = none) [m^3/s]; live-changeable
-        range_max: 0.001  # sensor q_b: upper saturation limit (inf = none); > range_min [m^3/s]; live-changeable
-        bandwidth_hz: 50.0  # sensor q_b: -3 dB corner of the first-order low-pass (inf = no filter); > 0 [Hz]; live-changeable
+        decimation: 1  # sensor q_b: a sample is output when tick_index % decimation == 0; range [1, 1e+04] ticks [ticks]; live-changeable
+        noise_sigma: 5.0e-06  # sensor q_b: standard deviation of the additive white Gaussian noise; range [0, 0.1] x span [m^3/s]; live-changeable
+        bias: 0.0  # sensor q_b: constant offset added to every sample; range [-1, 1] x span [m^3/s]; live-changeable
+        quantization: 3.0517578125e-08  # sensor q_b: ADC step; output is rounded to the nearest multiple (0 = off); range [2.33e-10, 0.25] x span or 0 (off) [m^3/s]; live-changeable
+        range_min: -0.001  # sensor q_b: lower saturation limit of the measuring range; range pressure [-1.01e+05, 1e+08] Pa, span >= 1e+03, flow [-0.01, 0.01] m^3/s, span >= 1e-07 [m^3/s]; live-changeable
+        range_max: 0.001  # sensor q_b: upper saturation limit of the measuring range; range pressure [-1.01e+05, 1e+08] Pa, span >= 1e+03, flow [-0.01, 0.01] m^3/s, span >= 1e-07 [m^3/s]; live-changeable
+        bandwidth_hz: 50.0  # sensor q_b: -3 dB corner of the first-order low-pass; range [0.001, 1e+06] Hz [Hz]; live-changeable

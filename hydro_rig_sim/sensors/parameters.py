@@ -197,8 +197,12 @@ class SensorParameters:
 
     @classmethod
     def describe(cls) -> list[tuple[str, str, str]]:
-        """Return ``[(field, unit, description), ...]`` in declaration order."""
-        return [(f.name, f.metadata['unit'], f.metadata['description'])
+        """Return ``[(field, unit, description with its range), ...]`` in declaration order."""
+        kinds = ', '.join(f'{kind} {cls.range_text("range_min", kind)}'
+                          for kind in ('pressure', 'flow'))
+        return [(f.name, f.metadata['unit'],
+                 f'{f.metadata["description"]}; range '
+                 + (kinds if f.name in ('range_min', 'range_max') else cls.range_text(f.name)))
                 for f in dataclasses.fields(cls)]
 
     @classmethod
