@@ -1,6 +1,7 @@
-"""`hydro_rig`: offline simulator and tools (simulate, params, record, plot).
+"""`hydro_rig`: offline simulator and tools (simulate, params, record, plot, calibrate).
 
-simulate/params live here; record, plot and the bag/dataset options of simulate in bags/cli.py.
+simulate/params live here; record, plot and the bag/dataset options of simulate in bags/cli.py;
+calibrate in calibration/cli.py.
 
 User errors (bad parameter, scenario or file) print one line `hydro_rig: error: ...`
 and exit with status 2; never a traceback.
@@ -13,6 +14,7 @@ from pathlib import Path
 
 from hydro_rig_sim.bags.cli import (add_dataset_arguments, add_plot_parser, add_record_parser,
                                     simulate_to_bags)
+from hydro_rig_sim.calibration.cli import add_calibrate_parser
 from hydro_rig_sim.errors import HydroRigError, ParameterError
 from hydro_rig_sim.model import RigParameters
 from hydro_rig_sim.scenarios import BUILT_IN, load_scenario
@@ -129,6 +131,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_record_parser(sub)
     add_plot_parser(sub)
+    add_calibrate_parser(sub)
     return parser
 
 

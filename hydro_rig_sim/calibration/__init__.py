@@ -1,0 +1,1 @@
+"""Calibration of the rig model from a recording (``hydro_rig calibrate``)."""

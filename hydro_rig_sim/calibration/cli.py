@@ -1,0 +1,174 @@
+"""``hydro_rig calibrate BAG --fit NAME[,NAME...]``: fit model parameters to a recording.
+
+Reads the bag (recording.py), replays it through the compiled model (replay.py), fits the named
+RigParameters by least squares (fit.py), prints the fitted values with their 1-sigma
+uncertainty and the residual RMS before and after, and writes a parameter file that both
+``hydro_rig simulate --params`` and ``hydro_rig_node --ros-args --params-file`` read.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+from hydro_rig_sim.constants import BDCV_COMMAND_RANGE
+from hydro_rig_sim.errors import ParameterError
+from hydro_rig_sim.model import RigParameters
+
+UNITS = {'p_a': (1e5, 'bar'), 'p_b': (1e5, 'bar'), 'q_a': (1.0 / 6e4, 'l/min'),
+         'q_b': (1.0 / 6e4, 'l/min')}
+
+
+def add_calibrate_parser(subparsers):
+    """Add the ``calibrate`` subcommand to the ``hydro_rig`` parser."""
+    p = subparsers.add_parser(
+        'calibrate', help='fit model parameters to a recorded bag (least squares)',
+        description='Drive the model with the recorded P_PRV (as the supply) and BDCV command, '
+                    'fit the named parameters so that the simulated P_A, P_B (and Q_A, Q_B '
+                    'where recorded) match the recorded sensors.')
+    p.add_argument('bag', metavar='BAG', help='rosbag2 directory (or its .mcap file)')
+    p.add_argument('--fit', required=True, metavar='NAME[,NAME...]',
+                   help='RigParameters names to fit, e.g. E_max,lambda_A')
+    p.add_argument('--params', metavar='FILE',
+                   help='starting parameters (flat YAML or ROS 2 params file; default: defaults)')
+    p.add_argument('--out', metavar='FILE.yaml',
+                   help='parameter file to write (default: <BAG>_calibrated.yaml beside the bag)')
+    p.add_argument('--window', metavar='T0:T1',
+                   help='fit over [T0, T1] s since the first sample (default: the whole bag); '
+                        'the model always runs from the first sample')
+    p.add_argument('--bdcv', default='1', metavar='VALUE',
+                   help='BDCV command in [-1, 1] when the bag has no bdcv/command, and before '
+                        'its first one (default +1, the experiment)')
+    p.add_argument('--namespace', metavar='NS',
+                   help='the rig\'s namespace, if the bag holds several rigs')
+    p.set_defaults(func=cmd_calibrate)
+    return p
+
+
+def parse_bdcv(text: str) -> float:
+    """The --bdcv value; ParameterError unless a finite number in [-1, 1]."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise ParameterError(f'--bdcv {text}: must be a number in [-1, 1]') from None
+    lo, hi = BDCV_COMMAND_RANGE
+    if not (math.isfinite(value) and lo <= value <= hi):
+        raise ParameterError(f'--bdcv {text}: must be a number in [{lo:g}, {hi:g}]')
+    return value
+
+
+def parse_window(text: str | None, duration: float, period: float) -> tuple[int, int]:
+    """Grid indices [k0, k1] of ``T0:T1`` (either end may be empty); ParameterError if bad."""
+    if text is None:
+        return 0, int(round(duration / period))
+    start, sep, stop = text.partition(':')
+    try:
+        t0 = float(start) if start.strip() else 0.0
+        t1 = float(stop) if stop.strip() else duration
+    except ValueError:
+        t0 = t1 = math.nan
+    if not sep or not (math.isfinite(t0) and math.isfinite(t1)):
+        raise ParameterError(f'--window {text}: must be T0:T1 in seconds, e.g. 0.8:1.2')
+    if not t0 < t1:
+        raise ParameterError(f'--window {text}: T0 must be before T1')
+    if t0 < -0.5 * period or t1 > duration + 0.5 * period:
+        raise ParameterError(f'--window {text}: outside the bag (samples from 0 to '
+                             f'{duration:.3f} s since the first one)')
+    return max(0, int(round(t0 / period))), min(int(round(duration / period)),
+                                                  int(round(t1 / period)))
+
+
+def default_out(bag: str) -> Path:
+    """``<bag>_calibrated.yaml`` beside the bag directory."""
+    path = Path(bag)
+    if path.suffix == '.mcap':
+        path = path.parent
+    path = path.resolve()
+    return path.parent / f'{path.name}_calibrated.yaml'
+
+
+def cmd_calibrate(args) -> int:
+    """Run ``hydro_rig calibrate``."""
+    from hydro_rig_sim.cli import load_parameters
+
+    from .fit import check_names, fit
+    from .recording import load_recording
+    from .replay import initial_state
+
+    names = check_names([n.strip() for n in args.fit.split(',') if n.strip()])
+    bdcv = parse_bdcv(args.bdcv)
+    base = load_parameters(args.params)
+    out = Path(args.out) if args.out else default_out(args.bag)
+    if not out.resolve().parent.is_dir():
+        raise ParameterError(f'--out {out}: folder does not exist')
+    rec = load_recording(args.bag, args.namespace, bdcv)
+    k0, k1 = parse_window(args.window, rec.duration, rec.period)
+    _, where = initial_state(rec, base)
+    used = [s for s in ('p_a', 'p_b', 'q_a', 'q_b') if s in rec.signals]
+    print(f'{rec.path}: {rec.n} samples every {rec.period * 1e3:g} ms; fitting '
+          f'{", ".join(used)} over {k0 * rec.period:.3f}..{k1 * rec.period:.3f} s; '
+          f'supply = {rec.topics["p_prv"]}; BDCV = {rec.bdcv_source}; start: {where}')
+    t_start = time.perf_counter()
+    result = fit(rec, base, names, k0, k1)
+    print(format_result(result, time.perf_counter() - t_start))
+    write_parameter_file(out, result, base, args, (k0 * rec.period, k1 * rec.period))
+    print(f'wrote {out} (use: hydro_rig simulate --params {out}, or hydro_rig_node '
+          f'--ros-args --params-file {out})')
+    return 0
+
+
+def format_result(result, seconds: float) -> str:
+    """Fitted values with 1-sigma and the residual RMS before/after, as printed."""
+    units = {name: unit for name, unit, *_ in RigParameters.describe()}
+    lines = [f'fitted ({result.evaluations} model runs, {seconds:.1f} s; {result.message}):']
+    for name in result.names:
+        sigma = result.sigma[name]
+        rel = f'{100 * sigma / abs(result.values[name]):.2g} %' if result.values[name] else '-'
+        lines.append(f'  {name} = {result.values[name]:.6g} +- {sigma:.2g} {units[name]} '
+                     f'(1 sigma, {rel}; start {result.start[name]:.6g})')
+    if len(result.names) > 1:
+        pairs = [f'{a}/{b} {result.correlation[i, j]:+.2f}'
+                 for i, a in enumerate(result.names) for j, b in enumerate(result.names) if j > i]
+        lines.append('  correlation: ' + ', '.join(pairs))
+    lines.append('residual RMS (simulated - recorded), before -> after:')
+    for sig, before in result.rms_before.items():
+        scale, unit = UNITS[sig]
+        lines.append(f'  {sig}: {before / scale:.4g} -> {result.rms_after[sig] / scale:.4g} '
+                     f'{unit}')
+    lines.append(f'  all, normalised per signal: {result.cost_before:.4g} -> '
+                 f'{result.cost_after:.4g}')
+    return '\n'.join(lines)
+
+
+def write_parameter_file(out: Path, result, base: RigParameters, args, window) -> None:
+    """A ROS 2 parameter file (``/**: ros__parameters: plant.<name>``) of the result.
+
+    It holds the fitted parameters and every parameter of ``--params`` that differs from the
+    defaults, so that it alone reproduces the calibrated model.
+    """
+    from hydro_rig_sim.cli import yaml_float
+
+    defaults = RigParameters.defaults()
+    units = {name: unit for name, unit, *_ in RigParameters.describe()}
+    lines = [f'# hydro_rig calibrate {args.bag} --fit {",".join(result.names)}'
+             f'{" --params " + args.params if args.params else ""}: window '
+             f'{window[0]:.3f}..{window[1]:.3f} s, {time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}',
+             '# usable as: hydro_rig simulate --params FILE; hydro_rig_node --ros-args '
+             '--params-file FILE',
+             f'# residual RMS, normalised per signal: {result.cost_before:.4g} -> '
+             f'{result.cost_after:.4g}',
+             '/**:', '  ros__parameters:']
+    for name, value in result.params.as_dict().items():
+        if name in result.names:
+            note = (f'fitted, +- {result.sigma[name]:.3g} {units[name]} (1 sigma), '
+                    f'start {result.start[name]:.6g}')
+        elif value != getattr(defaults, name):
+            note = f'from --params {args.params} [{units[name]}]'
+        else:
+            continue
+        lines.append(f'    plant.{name}: {yaml_float(value)}  # {note}')
+    try:
+        out.write_text('\n'.join(lines) + '\n')
+    except OSError as err:
+        raise ParameterError(f'--out {out}: cannot write ({err.strerror})') from None

@@ -1,0 +1,231 @@
+"""Read a rig recording (rosbag2) into uniformly sampled arrays for the calibration.
+
+Time base: the header stamps of ``sensors/p_a`` (the sample instants, simulation time in
+offline bags, the node clock in live recordings), never the bag time, which a live
+recording stamps with the receive time. ``std_msgs/Float64`` topics (flows, BDCV commands)
+carry no header: a flow sample is paired with the ``sensors/p_a`` sample of the same tick (by
+order when the counts agree, else by the nearest bag time), a command takes effect at the
+first tick after its bag time. The grid is the median stamp interval of ``sensors/p_a``;
+pressures are converted from absolute (FluidPressure) to gauge with the bag's ambient pressure
+(``hydro_rig_sim.ambient_pressure_pa`` in its metadata, else ATMOSPHERIC_PRESSURE).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from hydro_rig_sim.bags.storage import BagError, jazzy_typestore
+from hydro_rig_sim.constants import ATMOSPHERIC_PRESSURE, BDCV_COMMAND_RANGE
+from hydro_rig_sim.ros.topics import COMMAND_TOPICS, FLOAT64, FLUID_PRESSURE, SENSOR_TOPICS
+
+#: Signals the fit compares; the pressures must be in the bag, the flows are used if they are.
+FITTED_SIGNALS = ('p_a', 'p_b', 'q_a', 'q_b')
+REQUIRED_SIGNALS = ('p_a', 'p_b', 'p_prv')
+PISTON_TOPIC = 'ground_truth/piston'
+AMBIENT_KEY = 'hydro_rig_sim.ambient_pressure_pa'
+
+
+@dataclass
+class Recording:
+    """A recording on a uniform grid t_k = k * period (s since the first sample).
+
+    ``signals[name]`` is the recorded value at each grid point (SI, gauge; NaN where no sample
+    arrived), ``bdcv[k]`` the BDCV command in force over (t_k, t_k+1].
+    """
+
+    path: Path
+    period: float
+    signals: dict
+    bdcv: np.ndarray
+    bdcv_source: str
+    piston: tuple | None            # (x, v) at t_0 from ground_truth/piston, if recorded
+    ambient: float
+    topics: dict = field(default_factory=dict)   # signal -> topic name in the bag
+
+    @property
+    def n(self) -> int:
+        """Number of grid points."""
+        return len(self.bdcv)
+
+    @property
+    def t(self) -> np.ndarray:
+        """Grid instants [s since the first sample]."""
+        return np.arange(self.n) * self.period
+
+    @property
+    def duration(self) -> float:
+        """Time of the last grid point [s]."""
+        return (self.n - 1) * self.period
+
+    def supply(self) -> np.ndarray:
+        """P_PRV on the grid, gaps filled linearly [Pa gauge]."""
+        p = self.signals['p_prv']
+        ok = np.isfinite(p)
+        return np.interp(np.arange(self.n), np.flatnonzero(ok), p[ok])
+
+
+def _topic_for(names: set, relative: str, namespace: str | None, path: Path) -> str | None:
+    """The bag topic that is ``relative`` in the rig's namespace; None if absent."""
+    if namespace is not None:
+        ns = '/' + namespace.strip('/') if namespace.strip('/') else ''
+        wanted = f'{ns}/{relative}'
+        return wanted if wanted in names else None
+    hits = sorted(n for n in names if n == '/' + relative or n.endswith('/' + relative))
+    if len(hits) > 1:
+        raise BagError(f'{path}: several rigs record {relative} ({", ".join(hits)}): '
+                       'choose one with --namespace')
+    return hits[0] if hits else None
+
+
+def _ambient(path: Path) -> float:
+    import yaml
+
+    try:
+        info = yaml.safe_load((path / 'metadata.yaml').read_text())
+        custom = info['rosbag2_bagfile_information'].get('custom_data') or {}
+        return float(custom.get(AMBIENT_KEY, ATMOSPHERIC_PRESSURE))
+    except (OSError, KeyError, TypeError, ValueError, AttributeError, yaml.YAMLError):
+        return ATMOSPHERIC_PRESSURE
+
+
+def _read_messages(path: Path, namespace: str | None) -> tuple[dict, dict, dict]:
+    """({topic: [(bag_ns, stamp_ns or None, value...)]}, {signal: topic}, {signal: msgtype})."""
+    from rosbags.rosbag2 import Reader
+
+    ts = jazzy_typestore()
+    try:
+        with Reader(path) as reader:
+            names = {c.topic: c.msgtype for c in reader.connections}
+            wanted = {sig: _topic_for(set(names), rel, namespace, path)
+                      for sig, rel in {**SENSOR_TOPICS, 'bdcv': COMMAND_TOPICS['bdcv'],
+                                       'piston': PISTON_TOPIC}.items()}
+            for sig in REQUIRED_SIGNALS:
+                if wanted[sig] is None:
+                    have = ', '.join(sorted(names)) or 'none'
+                    raise BagError(f'{path}: no topic {SENSOR_TOPICS[sig]} in the bag '
+                                   f'(topics: {have})')
+            topics = {sig: top for sig, top in wanted.items() if top is not None}
+            conns = [c for c in reader.connections if c.topic in topics.values()]
+            rows: dict = {top: [] for top in topics.values()}
+            for conn, bag_ns, raw in reader.messages(connections=conns):
+                msg = ts.deserialize_cdr(raw, conn.msgtype)
+                rows[conn.topic].append(_row(conn.msgtype, bag_ns, msg))
+    except BagError:
+        raise
+    except Exception as err:  # noqa: BLE001 - rosbags raises several types for bad bags
+        raise BagError(f'{path}: cannot read bag ({type(err).__name__}: {err})') from None
+    types = {sig: names[top] for sig, top in topics.items()}
+    return rows, topics, types
+
+
+def _row(msgtype: str, bag_ns: int, msg) -> tuple:
+    if msgtype == FLOAT64:
+        return (bag_ns, None, float(msg.data))
+    stamp = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+    if msgtype == FLUID_PRESSURE:
+        return (bag_ns, stamp, float(msg.fluid_pressure))
+    x = float(msg.position[0]) if len(msg.position) else np.nan   # JointState
+    v = float(msg.velocity[0]) if len(msg.velocity) else 0.0
+    return (bag_ns, stamp, x, v)
+
+
+def load_recording(path: Path | str, namespace: str | None = None,
+                   bdcv_default: float = 1.0) -> Recording:
+    """Read the bag at ``path``; BagError (one line) for anything that is not a usable bag."""
+    path = Path(path)
+    if path.is_file() and path.suffix == '.mcap':
+        path = path.parent
+    if not path.exists():
+        raise BagError(f'{path}: no such file or directory')
+    if not (path / 'metadata.yaml').exists():
+        raise BagError(f'{path}: not a rosbag2 bag (no metadata.yaml)')
+    rows, topics, types = _read_messages(path, namespace)
+    ref = np.array([r[:2] for r in rows[topics['p_a']]], dtype=np.int64)
+    if len(ref) < 3:
+        raise BagError(f'{path}: {topics["p_a"]} has {len(ref)} samples; need at least 3')
+    order = np.argsort(ref[:, 1], kind='stable')
+    ref = ref[order]
+    steps = np.diff(ref[:, 1])
+    period_ns = int(np.median(steps))
+    if period_ns <= 0:
+        raise BagError(f'{path}: {topics["p_a"]} header stamps do not increase')
+    t0 = ref[0, 1]
+    n = int(round((ref[-1, 1] - t0) / period_ns)) + 1
+    ambient = _ambient(path)
+    grid = _Grid(t0, period_ns, n, ref)
+    signals = {}
+    for sig, top in topics.items():
+        if sig in ('bdcv', 'piston'):
+            continue
+        if types[sig] == FLUID_PRESSURE:
+            signals[sig] = grid.place_stamped(rows[top]) - ambient
+        else:
+            signals[sig] = grid.place_unstamped(rows[top])
+    bdcv = np.full(n, float(bdcv_default))
+    source = f'--bdcv {bdcv_default:g}'
+    if 'bdcv' in topics and rows[topics['bdcv']]:
+        for bag_ns, _, value in rows[topics['bdcv']]:
+            if np.isfinite(value):      # the node rejects non-finite commands, clamps the rest
+                lo, hi = BDCV_COMMAND_RANGE
+                bdcv[grid.tick_after(bag_ns):] = min(max(value, lo), hi)
+        source = f'{topics["bdcv"]} ({len(rows[topics["bdcv"]])} commands)'
+    piston = None
+    if 'piston' in topics and rows[topics['piston']]:
+        first = min(rows[topics['piston']], key=lambda r: r[1])
+        if grid.index(first[1]) == 0 and np.isfinite(first[2]):
+            piston = (first[2], first[3])
+    for sig in REQUIRED_SIGNALS:
+        if not np.isfinite(signals[sig][0]):
+            raise BagError(f'{path}: {topics[sig]} has no sample at the first p_a stamp')
+    return Recording(path, period_ns * 1e-9, signals, bdcv, source, piston, ambient, topics)
+
+
+class _Grid:
+    """Map stamps and bag times of a recording onto the grid of the reference topic."""
+
+    def __init__(self, t0: int, period_ns: int, n: int, ref: np.ndarray):
+        self.t0, self.period_ns, self.n = t0, period_ns, n
+        by_bag = np.argsort(ref[:, 0], kind='stable')
+        self.ref_bag = ref[by_bag, 0]
+        self.ref_stamp = ref[by_bag, 1]
+        self.ref_count = len(ref)
+
+    def index(self, stamp_ns: int) -> int:
+        return int(round((stamp_ns - self.t0) / self.period_ns))
+
+    def place_stamped(self, rows: list) -> np.ndarray:
+        out = np.full(self.n, np.nan)
+        for _bag, stamp, value in rows:
+            k = self.index(stamp)
+            if 0 <= k < self.n:
+                out[k] = value
+        return out
+
+    def stamp_at(self, bag_ns: np.ndarray) -> np.ndarray:
+        """Header stamp of the reference sample received nearest to each bag time."""
+        j = np.clip(np.searchsorted(self.ref_bag, bag_ns), 1, len(self.ref_bag) - 1)
+        left = self.ref_bag[j - 1]
+        nearer = np.where(bag_ns - left <= self.ref_bag[j] - bag_ns, j - 1, j)
+        return self.ref_stamp[nearer]
+
+    def place_unstamped(self, rows: list) -> np.ndarray:
+        values = np.array([r[2] for r in rows], dtype=float)
+        if len(rows) == self.ref_count:      # one per tick, as published: pair by order
+            stamps = np.sort(self.ref_stamp)
+        else:
+            stamps = self.stamp_at(np.array([r[0] for r in rows], dtype=np.int64))
+        out = np.full(self.n, np.nan)
+        k = np.rint((stamps - self.t0) / self.period_ns).astype(np.int64)
+        ok = (k >= 0) & (k < self.n)
+        out[k[ok]] = values[ok]
+        return out
+
+    def tick_after(self, bag_ns: int) -> int:
+        """First grid interval that a command received at bag time ``bag_ns`` acts on."""
+        stamp = int(self.stamp_at(np.array([bag_ns], dtype=np.int64))[0])
+        if bag_ns < self.ref_bag[0]:
+            return 0
+        return min(self.n - 1, max(0, self.index(stamp)))

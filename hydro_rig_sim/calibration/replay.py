@@ -1,0 +1,132 @@
+"""Drive the compiled model with a recording: P_PRV as the supply, the BDCV as recorded.
+
+The paper fed its simulation the measured P_PRV as the supply (Section V). Here the supply
+state P_s of eq. (1) is prescribed on each grid interval (t_k, t_k+1]: set to the mean of the
+two recorded samples and held (the PRV lag's setpoint equals it, so dP_s/dt = 0: a hold of the
+centred value, which does not add the half-sample delay of a plain hold). The compiled loop
+(``replay``) calls the model's own ``integrator.advance`` each interval. The simulated
+pressures and flows then pass through the emulated sensors' first-order low-pass
+(``sensors.py``; the bag does not carry the bandwidth, the default transmitters' is used) so
+that model and recording are compared behind the same sensor dynamics.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+from scipy.signal import lfilter
+
+from hydro_rig_sim.errors import ModelDivergedError
+from hydro_rig_sim.model import RigParameters, RigState
+from hydro_rig_sim.model.chamber import physical_pressure
+from hydro_rig_sim.model.integrator import EVENT_COLUMNS, OK, advance, initial_contact
+from hydro_rig_sim.model.plant import PA, PB, PS, QA, QB, Coefficients
+from hydro_rig_sim.model.rig import check_state, default_initial_state
+from hydro_rig_sim.sensors import default_sensor_parameters
+
+#: Columns of the replay output, in this order.
+OUTPUTS = ('p_a', 'p_b', 'q_a', 'q_b')
+
+
+@njit(cache=True)
+def replay(y, contact, period, supply, u_cmd, c, dt_max, n_out, out, events):
+    """Advance y over n_out - 1 grid intervals; out[k] = (P_A, P_B, Q_A, Q_B) at t_k.
+
+    supply[k] and u_cmd[k] act on (t_k, t_k+1]. Returns (status, rows_written).
+    """
+    n_events = 0
+    out[0, 0] = physical_pressure(y[PA], c.P_v)
+    out[0, 1] = physical_pressure(y[PB], c.P_v)
+    out[0, 2] = y[QA]
+    out[0, 3] = y[QB]
+    for k in range(n_out - 1):
+        y[PS] = supply[k]
+        contact, n_events, status = advance(y, contact, k * period, period, supply[k],
+                                            u_cmd[k], c, dt_max, events, n_events)
+        if status != OK:
+            return status, k + 1
+        out[k + 1, 0] = physical_pressure(y[PA], c.P_v)
+        out[k + 1, 1] = physical_pressure(y[PB], c.P_v)
+        out[k + 1, 2] = y[QA]
+        out[k + 1, 3] = y[QB]
+    return OK, n_out
+
+
+def initial_state(recording, params: RigParameters) -> tuple[RigState, str]:
+    """The model state at t_0 from the first samples, and a sentence saying where x came from.
+
+    P_A, P_B, P_PRV (and Q_A, Q_B when recorded, else 0) from the first samples; pressures
+    below the cavitation floor are raised to it. x, v from ``ground_truth/piston`` if the bag
+    has it, else the scenarios' start: at rest at x = L. The spool is taken as settled at the
+    first BDCV command.
+    """
+    sig = recording.signals
+
+    def first(name, default=0.0):
+        value = sig[name][0] if name in sig else default
+        return float(value) if np.isfinite(value) else default
+
+    p = [max(first(name), params.P_v) for name in ('p_a', 'p_b', 'p_prv')]
+    if recording.piston is not None:
+        x = min(max(recording.piston[0], 0.0), params.L)
+        v, where = recording.piston[1], 'x, v from ground_truth/piston'
+    else:
+        x, v, where = params.L, 0.0, 'x = L, v = 0 assumed (no ground truth in the bag)'
+    state = default_initial_state(params)._replace(
+        x=x, v=v, p_a=p[0], p_b=p[1], p_prv=p[2], q_a=first('q_a'), q_b=first('q_b'),
+        spool=float(recording.bdcv[0]))
+    check_state(state, params)
+    return state, where
+
+
+def sensor_filter(u: np.ndarray, gain: float) -> np.ndarray:
+    """The sensors' first-order low-pass y_k = y_k-1 + gain (u_k - y_k-1), y_0 = u_0."""
+    return lfilter([gain], [1.0, gain - 1.0], u, zi=[(1.0 - gain) * u[0]])[0]
+
+
+def unfilter(y: np.ndarray, gain: float) -> np.ndarray:
+    """Inverse of sensor_filter: the sensor's input from its output.
+
+    The transmitter's lag (0.68 ms with the default 233 Hz) would otherwise delay the
+    prescribed supply, and with it the stroke and the impact; the inversion raises white noise
+    only by sqrt(1 + (1 - gain)^2) / gain (1.33 for the default pressure transmitter at 1 kHz).
+    """
+    u = np.empty_like(y)
+    u[0] = y[0]
+    u[1:] = (y[1:] - (1.0 - gain) * y[:-1]) / gain
+    return u
+
+
+class Replayer:
+    """The recording's inputs prepared once; ``simulate(params)`` runs the compiled loop."""
+
+    def __init__(self, recording, n_out: int | None = None):
+        self.recording = recording
+        self.n_out = recording.n if n_out is None else int(n_out)
+        bandwidth = {name: s.bandwidth_hz for name, s in default_sensor_parameters().items()}
+        self.gain = {name: (1.0 if math.isinf(bandwidth[name]) else
+                            1.0 - math.exp(-2.0 * math.pi * bandwidth[name] * recording.period))
+                     for name in bandwidth}
+        p = unfilter(recording.supply(), self.gain['p_prv'])
+        self.supply = np.ascontiguousarray(0.5 * (p[:-1] + p[1:]))
+        self.u_cmd = np.ascontiguousarray(recording.bdcv[:-1], dtype=np.float64)
+        self.out = np.zeros((self.n_out, len(OUTPUTS)))
+        self.events = np.zeros((256, EVENT_COLUMNS))
+
+    def simulate(self, params: RigParameters) -> dict:
+        """{signal: array over the first n_out grid points} as the sensors would read it."""
+        state, _ = initial_state(self.recording, params)
+        coeffs = Coefficients.from_parameters(params)
+        y = np.array(state, dtype=np.float64)
+        contact = initial_contact(y, coeffs)
+        status, rows = replay(y, contact, self.recording.period, self.supply, self.u_cmd,
+                              coeffs, params.dt, self.n_out, self.out, self.events)
+        if status != OK:
+            raise ModelDivergedError(f'model state became non-finite near '
+                                     f't = {rows * self.recording.period:.4f} s of the replay')
+        result = {}
+        for i, name in enumerate(OUTPUTS):
+            result[name] = sensor_filter(self.out[:, i], self.gain[name])
+        return result
