@@ -46,15 +46,20 @@ def add_calibrate_parser(subparsers):
     return p
 
 
+def shown(text: str) -> str:
+    """User text as an error message may show it: on one line."""
+    return text if text.isprintable() else repr(text)
+
+
 def parse_bdcv(text: str) -> float:
     """The --bdcv value; ParameterError unless a finite number in [-1, 1]."""
+    lo, hi = BDCV_COMMAND_RANGE
     try:
         value = float(text)
     except ValueError:
-        raise ParameterError(f'--bdcv {text}: must be a number in [-1, 1]') from None
-    lo, hi = BDCV_COMMAND_RANGE
+        value = math.nan
     if not (math.isfinite(value) and lo <= value <= hi):
-        raise ParameterError(f'--bdcv {text}: must be a number in [{lo:g}, {hi:g}]')
+        raise ParameterError(f'--bdcv {shown(text)}: must be a number in [{lo:g}, {hi:g}]')
     return value
 
 
@@ -63,6 +68,7 @@ def parse_window(text: str | None, duration: float, period: float) -> tuple[int,
     if text is None:
         return 0, int(round(duration / period))
     start, sep, stop = text.partition(':')
+    text = shown(text)
     try:
         t0 = float(start) if start.strip() else 0.0
         t1 = float(stop) if stop.strip() else duration
@@ -123,10 +129,13 @@ def format_result(result, seconds: float) -> str:
     units = {name: unit for name, unit, *_ in RigParameters.describe()}
     lines = [f'fitted ({result.evaluations} model runs, {seconds:.1f} s; {result.message}):']
     for name in result.names:
-        sigma = result.sigma[name]
-        rel = f'{100 * sigma / abs(result.values[name]):.2g} %' if result.values[name] else '-'
-        lines.append(f'  {name} = {result.values[name]:.6g} +- {sigma:.2g} {units[name]} '
-                     f'(1 sigma, {rel}; start {result.start[name]:.6g})')
+        sigma, value = result.sigma[name], result.values[name]
+        rel = f'{100 * sigma / abs(value):.2g} %' if value else '-'
+        lines.append(f'  {name} = {value:.6g} +- {sigma:.2g} {units[name]} (1 sigma, {rel}: '
+                     f'fit {result.sigma_fit[name]:.2g}, supply noise '
+                     f'{result.sigma_supply[name]:.2g}; start {result.start[name]:.6g})')
+    lines.append(f'  (supply noise: effect of the recorded P_PRV\'s noise, sigma '
+                 f'{result.supply_noise:.0f} Pa, on the fit)')
     if len(result.names) > 1:
         pairs = [f'{a}/{b} {result.correlation[i, j]:+.2f}'
                  for i, a in enumerate(result.names) for j, b in enumerate(result.names) if j > i]

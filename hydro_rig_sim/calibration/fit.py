@@ -9,13 +9,24 @@ refuse (ParameterError) or on which the model diverges gets a flat penalty resid
 trust region treats as a failed step.
 
 Because the post-impact oscillation makes the cost multimodal in the parameters that set its
-frequency, the window is grown in stages (an eighth, a quarter, half, all of it; each stage
-starts from the previous optimum): the first stage sees only a few periods, where a frequency
-error of tens of per cent is still a phase error of less than half a period.
+frequency, the window is grown in stages from its start (FIRST_STAGE samples, then GROWTH
+times longer each stage, each starting from the previous optimum): a stage adds at most a few
+periods to what the previous one fitted, so the phase error it meets stays below half a
+period even when the start is tens of per cent off. The model runs to each stage's end only.
 
 Uncertainty (1 sigma) from the Jacobian at the optimum: cov = s^2 (J^T J)^-1 with
 s^2 = sum(r^2) / (m - n), the textbook estimate for independent residuals of equal variance
-(e.g. Seber & Wild, *Nonlinear Regression*, 1989, sec. 2.1).
+(e.g. Seber & Wild, *Nonlinear Regression*, 1989, sec. 2.1), inflated by (1 + rho)/(1 - rho)
+for the residuals' lag-1 autocorrelation rho (the AR(1) effective sample size, e.g.
+Bretherton et al., J. Climate 12, 1999, eq. 31): the residuals left by a model fitted to an
+oscillation are far from independent from sample to sample. It misses the noise of the
+*input*: the prescribed supply carries the P_PRV sensor's noise, which moves the stroke, the
+impact instant and the phase of the oscillation; a line loss such as lambda_A is as sensitive
+to a supply offset as to its own value (0.6 bar across line A: 1 kPa moves lambda_A by 1.6 %).
+That part is propagated by a linearised Monte Carlo: NOISE_DRAWS seeded draws of white noise of
+the recorded P_PRV's noise level (robust estimate from successive samples) are added to the
+recorded supply, each gives d theta = -(J^T J)^-1 J^T dr (one model run each), and their
+standard deviation is reported beside the Jacobian's term; the total is the root sum of squares.
 """
 
 from __future__ import annotations
@@ -33,11 +44,19 @@ from hydro_rig_sim.model import RigParameters
 from .recording import FITTED_SIGNALS
 from .replay import Replayer
 
-#: Fractions of the window fitted in turn (continuation over the window length).
-STAGES = (0.125, 0.25, 0.5, 1.0)
+#: Continuation over the window length: the first stage fits FIRST_STAGE samples, each next
+#: one GROWTH times as many, the last the whole window.
+FIRST_STAGE = 20
+GROWTH = 1.3
 #: Relative finite-difference step on the scaled unknowns (the impact location and the
 #: integrator's step-splitting rules make the residual piecewise smooth at finer scales).
 DIFF_STEP = 1e-4
+#: Tolerances (scipy's xtol = ftol = gtol) of the intermediate stages and of the last one.
+STAGE_TOL = 1e-3
+FINAL_TOL = 1e-8
+#: Draws and seed of the supply-noise propagation (see the module docstring).
+NOISE_DRAWS = 16
+NOISE_SEED = 20261214
 PENALTY = 1e3
 MIN_POINTS = 10
 
@@ -49,7 +68,10 @@ class FitResult:
     names: tuple
     start: dict
     values: dict
-    sigma: dict
+    sigma: dict                # total 1 sigma: fit and supply-noise terms combined
+    sigma_fit: dict            # s^2 (J^T J)^-1 part
+    sigma_supply: dict         # propagated supply-noise part
+    supply_noise: float        # P_PRV noise sigma estimated from the recording [Pa]
     correlation: np.ndarray
     rms_before: dict           # signal -> RMS of (simulated - recorded), SI
     rms_after: dict
@@ -67,6 +89,7 @@ def check_names(names) -> tuple:
     out = []
     for name in names:
         if name not in known:
+            name = name if name.isprintable() else repr(name)
             raise ParameterError(f'--fit {name}: unknown parameter '
                                  f'(known: {", ".join(sorted(known))})')
         if name in out:
@@ -93,7 +116,7 @@ class Problem:
 
     def __init__(self, recording, base: RigParameters, names, k0: int, k1: int):
         self.base, self.names = base, tuple(names)
-        self.replayer = Replayer(recording, n_out=k1 + 1)
+        self.replayer = Replayer(recording)
         self.k0, self.k1 = k0, k1
         self.signals = [s for s in FITTED_SIGNALS if s in recording.signals]
         self.data, self.norm = {}, {}
@@ -118,8 +141,8 @@ class Problem:
 
     def errors(self, params: RigParameters, end: int | None = None) -> dict:
         """{signal: simulated - recorded over [k0, end]} (NaN where nothing was recorded)."""
-        sim = self.replayer.simulate(params)
         stop = self.k1 if end is None else end
+        sim = self.replayer.simulate(params, stop)
         return {s: sim[s][self.k0:stop + 1] - self.data[s][:stop + 1 - self.k0]
                 for s in self.signals}
 
@@ -133,6 +156,36 @@ class Problem:
             return np.full(length, PENALTY)
         parts = [(e[np.isfinite(e)]) / self.norm[s] for s, e in err.items()]
         return np.concatenate(parts)
+
+    def autocorrelation_factor(self, fun) -> float:
+        """(1 + rho) / (1 - rho) of the pooled lag-1 autocorrelation of each signal's residuals."""
+        num = den = 0.0
+        start = 0
+        for s in self.signals:
+            count = int(np.isfinite(self.data[s]).sum())
+            r = fun[start:start + count]
+            start += count
+            num += float(r[1:] @ r[:-1])
+            den += float(r @ r)
+        rho = min(max(num / den if den > 0 else 0.0, 0.0), 0.99)
+        return (1.0 + rho) / (1.0 - rho)
+
+    def supply_spread(self, theta, fun, jac, noise: float) -> np.ndarray:
+        """Standard deviation of d theta over NOISE_DRAWS supply-noise draws (scaled units)."""
+        if not noise > 0:
+            return np.zeros(len(theta))
+        rng = np.random.default_rng(NOISE_SEED)
+        saved = self.replayer.supply.copy()
+        steps = []
+        try:
+            for _ in range(NOISE_DRAWS):
+                draw = noise * rng.standard_normal(self.replayer.recording.n)
+                self.replayer.supply[:] = saved + self.replayer.held_supply(draw)
+                dr = self.residuals(theta, self.k1) - fun
+                steps.append(-np.linalg.lstsq(jac, dr, rcond=None)[0])
+        finally:
+            self.replayer.supply[:] = saved
+        return np.std(np.array(steps), axis=0, ddof=1)
 
     def rms(self, params: RigParameters) -> tuple[dict, float]:
         err = self.errors(params)
@@ -149,21 +202,48 @@ def fit(recording, base: RigParameters, names, k0: int, k1: int,
     rms_before, cost_before = prob.rms(base)
     theta = np.clip(prob.theta0, prob.lower, prob.upper)
     res = None
-    for frac in STAGES:
-        end = k0 + max(MIN_POINTS, int(round(frac * (k1 - k0))))
-        end = min(end, k1)
+    ends = stage_ends(k0, k1)
+    for end in ends:
+        tol = FINAL_TOL if end == ends[-1] else STAGE_TOL
         res = least_squares(prob.residuals, theta, bounds=(prob.lower, prob.upper),
-                            x_scale=1.0, diff_step=DIFF_STEP, args=(end,), method='trf')
+                            x_scale=1.0, diff_step=DIFF_STEP, args=(end,), method='trf',
+                            xtol=tol, ftol=tol, gtol=tol)
         theta = res.x
         if progress is not None:
-            progress(frac, prob.params(theta), res)
+            progress(end, prob.params(theta), res)
     params = prob.params(theta)
     rms_after, cost_after = prob.rms(params)
-    sigma, corr = _uncertainty(res.jac, res.fun, prob.scale)
+    sigma_fit, corr = _uncertainty(res.jac, res.fun, prob.scale)
+    sigma_fit = sigma_fit * math.sqrt(prob.autocorrelation_factor(res.fun))
+    noise = supply_noise(recording.signals['p_prv'])
+    sigma_supply = prob.supply_spread(theta, res.fun, res.jac, noise) * prob.scale
+    sigma = np.hypot(sigma_fit, sigma_supply)
     return FitResult(names, {n: getattr(base, n) for n in names},
                      {n: getattr(params, n) for n in names},
-                     dict(zip(names, sigma)), corr, rms_before, rms_after, cost_before,
-                     cost_after, params, prob.size, prob.evaluations, res.message)
+                     dict(zip(names, sigma)), dict(zip(names, sigma_fit)),
+                     dict(zip(names, sigma_supply)), noise, corr, rms_before, rms_after,
+                     cost_before, cost_after, params, prob.size, prob.evaluations, res.message)
+
+
+def supply_noise(p_prv: np.ndarray) -> float:
+    """Robust estimate of the P_PRV sensor's white noise sigma [Pa] from successive samples.
+
+    1.4826 MAD(diff) / sqrt(2): the signal itself contributes little to the differences at the
+    sample rate, so this is the noise (an upper estimate where the supply moves fast).
+    """
+    d = np.diff(p_prv[np.isfinite(p_prv)])
+    if len(d) < 2:
+        return 0.0
+    return float(1.4826 * np.median(np.abs(d - np.median(d))) / math.sqrt(2.0))
+
+
+def stage_ends(k0: int, k1: int) -> list:
+    """Last grid index of each stage: FIRST_STAGE samples, GROWTH times more each, then k1."""
+    ends, length = [], FIRST_STAGE
+    while k0 + length < k1:
+        ends.append(k0 + int(length))
+        length *= GROWTH
+    return ends + [k1]
 
 
 def _uncertainty(jac, fun, scale) -> tuple[np.ndarray, np.ndarray]:

@@ -4,8 +4,8 @@ Time base: the header stamps of ``sensors/p_a`` (the sample instants, simulation
 offline bags, the node clock in live recordings), never the bag time, which a live
 recording stamps with the receive time. ``std_msgs/Float64`` topics (flows, BDCV commands)
 carry no header: a flow sample is paired with the ``sensors/p_a`` sample of the same tick (by
-order when the counts agree, else by the nearest bag time), a command takes effect at the
-first tick after its bag time. The grid is the median stamp interval of ``sensors/p_a``;
+order when the counts agree, else through the local transport delay of ``sensors/p_a``, see
+``_Grid.stamp_at``), a command takes effect at the first tick after its bag time. The grid is the median stamp interval of ``sensors/p_a``;
 pressures are converted from absolute (FluidPressure) to gauge with the bag's ambient pressure
 (``hydro_rig_sim.ambient_pressure_pa`` in its metadata, else ATMOSPHERIC_PRESSURE).
 """
@@ -26,6 +26,8 @@ FITTED_SIGNALS = ('p_a', 'p_b', 'q_a', 'q_b')
 REQUIRED_SIGNALS = ('p_a', 'p_b', 'p_prv')
 PISTON_TOPIC = 'ground_truth/piston'
 AMBIENT_KEY = 'hydro_rig_sim.ambient_pressure_pa'
+#: Reference samples over which the transport delay of a live recording is taken (median).
+DELAY_WINDOW = 21
 
 
 @dataclass
@@ -116,7 +118,8 @@ def _read_messages(path: Path, namespace: str | None) -> tuple[dict, dict, dict]
     except BagError:
         raise
     except Exception as err:  # noqa: BLE001 - rosbags raises several types for bad bags
-        raise BagError(f'{path}: cannot read bag ({type(err).__name__}: {err})') from None
+        why = ' '.join(f'{type(err).__name__}: {err}'.split())   # one line
+        raise BagError(f'{path}: cannot read bag ({why[:300]})') from None
     types = {sig: names[top] for sig, top in topics.items()}
     return rows, topics, types
 
@@ -205,11 +208,23 @@ class _Grid:
         return out
 
     def stamp_at(self, bag_ns: np.ndarray) -> np.ndarray:
-        """Header stamp of the reference sample received nearest to each bag time."""
+        """Estimated header stamp of messages received at bag times ``bag_ns``.
+
+        Bag time minus the local transport delay: the median of (bag time - stamp) over the
+        DELAY_WINDOW reference samples received nearest (exact for offline bags, where bag time
+        = stamp; right to the tick for live ones while the delay jitters by less than half a
+        period).
+        """
+        delay = self.ref_bag - self.ref_stamp
+        half = DELAY_WINDOW // 2
+        if len(delay) > DELAY_WINDOW:
+            padded = np.pad(delay, half, mode='edge')
+            delay = np.median(np.lib.stride_tricks.sliding_window_view(padded, DELAY_WINDOW),
+                              axis=1)
         j = np.clip(np.searchsorted(self.ref_bag, bag_ns), 1, len(self.ref_bag) - 1)
         left = self.ref_bag[j - 1]
         nearer = np.where(bag_ns - left <= self.ref_bag[j] - bag_ns, j - 1, j)
-        return self.ref_stamp[nearer]
+        return bag_ns - delay[nearer].astype(np.int64)
 
     def place_unstamped(self, rows: list) -> np.ndarray:
         values = np.array([r[2] for r in rows], dtype=float)
@@ -224,8 +239,10 @@ class _Grid:
         return out
 
     def tick_after(self, bag_ns: int) -> int:
-        """First grid interval that a command received at bag time ``bag_ns`` acts on."""
+        """First grid interval that a command received at bag time ``bag_ns`` acts on.
+
+        The node runs tick k at (about) its stamp t_k and integrates (t_k-1, t_k] with the
+        commands it holds then: a command arriving within (t_j, t_j+1) acts on interval j.
+        """
         stamp = int(self.stamp_at(np.array([bag_ns], dtype=np.int64))[0])
-        if bag_ns < self.ref_bag[0]:
-            return 0
-        return min(self.n - 1, max(0, self.index(stamp)))
+        return min(self.n - 1, max(0, (stamp - self.t0) // self.period_ns))

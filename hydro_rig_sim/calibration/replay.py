@@ -102,31 +102,35 @@ def unfilter(y: np.ndarray, gain: float) -> np.ndarray:
 class Replayer:
     """The recording's inputs prepared once; ``simulate(params)`` runs the compiled loop."""
 
-    def __init__(self, recording, n_out: int | None = None):
+    def __init__(self, recording):
         self.recording = recording
-        self.n_out = recording.n if n_out is None else int(n_out)
         bandwidth = {name: s.bandwidth_hz for name, s in default_sensor_parameters().items()}
         self.gain = {name: (1.0 if math.isinf(bandwidth[name]) else
                             1.0 - math.exp(-2.0 * math.pi * bandwidth[name] * recording.period))
                      for name in bandwidth}
-        p = unfilter(recording.supply(), self.gain['p_prv'])
-        self.supply = np.ascontiguousarray(0.5 * (p[:-1] + p[1:]))
+        self.supply = self.held_supply(recording.supply())
         self.u_cmd = np.ascontiguousarray(recording.bdcv[:-1], dtype=np.float64)
-        self.out = np.zeros((self.n_out, len(OUTPUTS)))
+        self.out = np.zeros((recording.n, len(OUTPUTS)))
         self.events = np.zeros((256, EVENT_COLUMNS))
 
-    def simulate(self, params: RigParameters) -> dict:
-        """{signal: array over the first n_out grid points} as the sensors would read it."""
+    def held_supply(self, p_prv: np.ndarray) -> np.ndarray:
+        """Supply held on each interval from recorded P_PRV samples (linear in p_prv)."""
+        p = unfilter(p_prv, self.gain['p_prv'])
+        return np.ascontiguousarray(0.5 * (p[:-1] + p[1:]))
+
+    def simulate(self, params: RigParameters, end: int | None = None) -> dict:
+        """{signal: array over grid points 0..end} as the sensors would read it."""
+        n_out = self.recording.n if end is None else int(end) + 1
         state, _ = initial_state(self.recording, params)
         coeffs = Coefficients.from_parameters(params)
         y = np.array(state, dtype=np.float64)
         contact = initial_contact(y, coeffs)
         status, rows = replay(y, contact, self.recording.period, self.supply, self.u_cmd,
-                              coeffs, params.dt, self.n_out, self.out, self.events)
+                              coeffs, params.dt, n_out, self.out, self.events)
         if status != OK:
             raise ModelDivergedError(f'model state became non-finite near '
                                      f't = {rows * self.recording.period:.4f} s of the replay')
         result = {}
         for i, name in enumerate(OUTPUTS):
-            result[name] = sensor_filter(self.out[:, i], self.gain[name])
+            result[name] = sensor_filter(self.out[:n_out, i], self.gain[name])
         return result
