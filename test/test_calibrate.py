@@ -3,11 +3,6 @@
 import dataclasses
 import math
 
-from hypothesis import given, HealthCheck, settings, strategies as st
-import numpy as np
-import pytest
-import yaml
-
 from hydro_rig_sim.bags import BagWriter, write_offline_bag
 from hydro_rig_sim.bags.storage import jazzy_typestore, TopicSpec
 from hydro_rig_sim.calibration.cli import parse_bdcv, parse_window
@@ -17,6 +12,10 @@ from hydro_rig_sim.calibration.replay import Replayer
 from hydro_rig_sim.cli import load_parameters, main
 from hydro_rig_sim.errors import HydroRigError, ParameterError
 from hydro_rig_sim.model import RigParameters
+from hypothesis import given, HealthCheck, settings, strategies as st
+import numpy as np
+import pytest
+import yaml
 
 DEFAULTS = RigParameters.defaults()
 TRUTH = {'E_max': 0.5 * DEFAULTS.E_max, 'lambda_A': 1.3 * DEFAULTS.lambda_A}
@@ -25,7 +24,7 @@ FLUID_PRESSURE = 'sensor_msgs/msg/FluidPressure'
 
 @pytest.fixture(scope='module')
 def bags(tmp_path_factory):
-    """The recovery bag (paper scenario, E_max x 0.5, lambda_A x 1.3, default sensor noise)."""
+    """Write the recovery bag (paper scenario, E_max x 0.5, lambda_A x 1.3, sensor noise on)."""
     root = tmp_path_factory.mktemp('calibrate')
     write_offline_bag(root / 'rig', 'paper', duration=1.15, seed=0, parameters=TRUTH)
     write_offline_bag(root / 'tiny', 'paper', duration=0.03, seed=0)
@@ -45,9 +44,13 @@ def assert_one_line_error(code, err, needle):
 
 
 def copy_bag(src, dst, *, bag_time=None, stamp_offset_ns=0, drop=(), extra=()):
-    """Rewrite a bag: bag time = bag_time(topic, stamp) (default: unchanged), header stamps
-    shifted by stamp_offset_ns, the messages with index in drop of each pressure topic left
-    out, extra = [(TopicSpec, [(bag_ns, msg)])] added."""
+    """
+    Rewrite a bag with live-recording features.
+
+    Bag time = bag_time(topic, stamp) (default: unchanged), header stamps shifted by
+    stamp_offset_ns, the messages with index in drop of each pressure topic left out,
+    extra = [(TopicSpec, [(bag_ns, msg)])] added.
+    """
     from rosbags.rosbag2 import Reader
 
     ts = jazzy_typestore()

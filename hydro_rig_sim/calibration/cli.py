@@ -1,4 +1,5 @@
-"""``hydro_rig calibrate BAG --fit NAME[,NAME...]``: fit model parameters to a recording.
+"""
+``hydro_rig calibrate BAG --fit NAME[,NAME...]``: fit model parameters to a recording.
 
 Reads the bag (recording.py), replays it through the compiled model (replay.py), fits the named
 RigParameters by least squares (fit.py), prints the fitted values with their 1-sigma
@@ -9,8 +10,8 @@ uncertainty and the residual RMS before and after, and writes a parameter file t
 from __future__ import annotations
 
 import math
-import time
 from pathlib import Path
+import time
 
 from hydro_rig_sim.constants import BDCV_COMMAND_RANGE
 from hydro_rig_sim.errors import ParameterError
@@ -41,7 +42,7 @@ def add_calibrate_parser(subparsers):
                    help='BDCV command in [-1, 1] when the bag has no bdcv/command, and before '
                         'its first one (default +1, the experiment)')
     p.add_argument('--namespace', metavar='NS',
-                   help='the rig\'s namespace, if the bag holds several rigs')
+                   help="the rig's namespace, if the bag holds several rigs")
     p.set_defaults(func=cmd_calibrate)
     return p
 
@@ -52,7 +53,7 @@ def shown(text: str) -> str:
 
 
 def parse_bdcv(text: str) -> float:
-    """The --bdcv value; ParameterError unless a finite number in [-1, 1]."""
+    """Return the --bdcv value; ParameterError unless a finite number in [-1, 1]."""
     lo, hi = BDCV_COMMAND_RANGE
     try:
         value = float(text)
@@ -81,8 +82,8 @@ def parse_window(text: str | None, duration: float, period: float) -> tuple[int,
     if t0 < -0.5 * period or t1 > duration + 0.5 * period:
         raise ParameterError(f'--window {text}: outside the bag (samples from 0 to '
                              f'{duration:.3f} s since the first one)')
-    return max(0, int(round(t0 / period))), min(int(round(duration / period)),
-                                                  int(round(t1 / period)))
+    last = int(round(duration / period))
+    return max(0, int(round(t0 / period))), min(last, int(round(t1 / period)))
 
 
 def default_out(bag: str) -> Path:
@@ -134,7 +135,7 @@ def format_result(result, seconds: float) -> str:
         lines.append(f'  {name} = {value:.6g} +- {sigma:.2g} {units[name]} (1 sigma, {rel}: '
                      f'fit {result.sigma_fit[name]:.2g}, supply noise '
                      f'{result.sigma_supply[name]:.2g}; start {result.start[name]:.6g})')
-    lines.append(f'  (supply noise: effect of the recorded P_PRV\'s noise, sigma '
+    lines.append(f"  (supply noise: effect of the recorded P_PRV's noise, sigma "
                  f'{result.supply_noise:.0f} Pa, on the fit)')
     if len(result.names) > 1:
         pairs = [f'{a}/{b} {result.correlation[i, j]:+.2f}'
@@ -151,7 +152,8 @@ def format_result(result, seconds: float) -> str:
 
 
 def write_parameter_file(out: Path, result, base: RigParameters, args, window) -> None:
-    """A ROS 2 parameter file (``/**: ros__parameters: plant.<name>``) of the result.
+    """
+    Write the result as a ROS 2 parameter file (``/**: ros__parameters: plant.<name>``).
 
     It holds the fitted parameters and every parameter of ``--params`` that differs from the
     defaults, so that it alone reproduces the calibrated model.
@@ -160,9 +162,10 @@ def write_parameter_file(out: Path, result, base: RigParameters, args, window) -
 
     defaults = RigParameters.defaults()
     units = {name: unit for name, unit, *_ in RigParameters.describe()}
+    when = time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())
     lines = [f'# hydro_rig calibrate {args.bag} --fit {",".join(result.names)}'
              f'{" --params " + args.params if args.params else ""}: window '
-             f'{window[0]:.3f}..{window[1]:.3f} s, {time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}',
+             f'{window[0]:.3f}..{window[1]:.3f} s, {when}',
              '# usable as: hydro_rig simulate --params FILE; hydro_rig_node --ros-args '
              '--params-file FILE',
              f'# residual RMS, normalised per signal: {result.cost_before:.4g} -> '

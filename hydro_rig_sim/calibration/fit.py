@@ -1,4 +1,5 @@
-"""Least-squares fit of named RigParameters to a recording (scipy.optimize.least_squares).
+"""
+Least-squares fit of named RigParameters to a recording (scipy.optimize.least_squares).
 
 Unknowns are scaled, theta_j = value_j / scale_j with scale_j = the starting value (or, for a
 start at 0, a thousandth of the parameter's finite range, else 1), and bounded by the
@@ -32,14 +33,13 @@ standard deviation is reported beside the Jacobian's term; the total is the root
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
-
-import numpy as np
-from scipy.optimize import least_squares
+import math
 
 from hydro_rig_sim.errors import ModelDivergedError, ParameterError
 from hydro_rig_sim.model import RigParameters
+import numpy as np
+from scipy.optimize import least_squares
 
 from .recording import FITTED_SIGNALS
 from .replay import Replayer
@@ -84,7 +84,7 @@ class FitResult:
 
 
 def check_names(names) -> tuple:
-    """The names as a tuple; ParameterError for an unknown or repeated one."""
+    """Return the names as a tuple; ParameterError for an unknown or repeated one."""
     known = {f.name for f in dataclasses.fields(RigParameters)}
     out = []
     for name in names:
@@ -171,7 +171,7 @@ class Problem:
         return (1.0 + rho) / (1.0 - rho)
 
     def supply_spread(self, theta, fun, jac, noise: float) -> np.ndarray:
-        """Standard deviation of d theta over NOISE_DRAWS supply-noise draws (scaled units)."""
+        """Return the spread (std) of d theta over NOISE_DRAWS supply-noise draws, scaled."""
         if not noise > 0:
             return np.zeros(len(theta))
         rng = np.random.default_rng(NOISE_SEED)
@@ -226,7 +226,8 @@ def fit(recording, base: RigParameters, names, k0: int, k1: int,
 
 
 def supply_noise(p_prv: np.ndarray) -> float:
-    """Robust estimate of the P_PRV sensor's white noise sigma [Pa] from successive samples.
+    """
+    Robust estimate of the P_PRV sensor's white noise sigma [Pa] from successive samples.
 
     1.4826 MAD(diff) / sqrt(2): the signal itself contributes little to the differences at the
     sample rate, so this is the noise (an upper estimate where the supply moves fast).

@@ -1,13 +1,15 @@
-"""Read a rig recording (rosbag2) into uniformly sampled arrays for the calibration.
+"""
+Read a rig recording (rosbag2) into uniformly sampled arrays for the calibration.
 
 Time base: the header stamps of ``sensors/p_a`` (the sample instants, simulation time in
 offline bags, the node clock in live recordings), never the bag time, which a live
 recording stamps with the receive time. ``std_msgs/Float64`` topics (flows, BDCV commands)
 carry no header: a flow sample is paired with the ``sensors/p_a`` sample of the same tick (by
 order when the counts agree, else through the local transport delay of ``sensors/p_a``, see
-``_Grid.stamp_at``), a command takes effect at the first tick after its bag time. The grid is the median stamp interval of ``sensors/p_a``;
-pressures are converted from absolute (FluidPressure) to gauge with the bag's ambient pressure
-(``hydro_rig_sim.ambient_pressure_pa`` in its metadata, else ATMOSPHERIC_PRESSURE).
+``_Grid.stamp_at``), a command acts on the grid interval it arrives in. The grid is the median
+stamp interval of ``sensors/p_a``; pressures are converted from absolute (FluidPressure) to
+gauge with the bag's ambient pressure (``hydro_rig_sim.ambient_pressure_pa`` in its metadata,
+else ATMOSPHERIC_PRESSURE).
 """
 
 from __future__ import annotations
@@ -15,11 +17,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
-
 from hydro_rig_sim.bags.storage import BagError, jazzy_typestore
 from hydro_rig_sim.constants import ATMOSPHERIC_PRESSURE, BDCV_COMMAND_RANGE
 from hydro_rig_sim.ros.topics import COMMAND_TOPICS, FLOAT64, FLUID_PRESSURE, SENSOR_TOPICS
+import numpy as np
 
 #: Signals the fit compares; the pressures must be in the bag, the flows are used if they are.
 FITTED_SIGNALS = ('p_a', 'p_b', 'q_a', 'q_b')
@@ -32,7 +33,8 @@ DELAY_WINDOW = 21
 
 @dataclass
 class Recording:
-    """A recording on a uniform grid t_k = k * period (s since the first sample).
+    """
+    A recording on a uniform grid t_k = k * period (s since the first sample).
 
     ``signals[name]`` is the recorded value at each grid point (SI, gauge; NaN where no sample
     arrived), ``bdcv[k]`` the BDCV command in force over (t_k, t_k+1].
@@ -49,7 +51,7 @@ class Recording:
 
     @property
     def n(self) -> int:
-        """Number of grid points."""
+        """Return the number of grid points."""
         return len(self.bdcv)
 
     @property
@@ -70,7 +72,7 @@ class Recording:
 
 
 def _topic_for(names: set, relative: str, namespace: str | None, path: Path) -> str | None:
-    """The bag topic that is ``relative`` in the rig's namespace; None if absent."""
+    """Return the bag topic that is ``relative`` in the rig's namespace; None if absent."""
     if namespace is not None:
         ns = '/' + namespace.strip('/') if namespace.strip('/') else ''
         wanted = f'{ns}/{relative}'
@@ -208,7 +210,8 @@ class _Grid:
         return out
 
     def stamp_at(self, bag_ns: np.ndarray) -> np.ndarray:
-        """Estimated header stamp of messages received at bag times ``bag_ns``.
+        """
+        Estimated header stamp of messages received at bag times ``bag_ns``.
 
         Bag time minus the local transport delay: the median of (bag time - stamp) over the
         DELAY_WINDOW reference samples received nearest (exact for offline bags, where bag time
@@ -239,7 +242,8 @@ class _Grid:
         return out
 
     def tick_after(self, bag_ns: int) -> int:
-        """First grid interval that a command received at bag time ``bag_ns`` acts on.
+        """
+        First grid interval that a command received at bag time ``bag_ns`` acts on.
 
         The node runs tick k at (about) its stamp t_k and integrates (t_k-1, t_k] with the
         commands it holds then: a command arriving within (t_j, t_j+1) acts on interval j.

@@ -1,4 +1,5 @@
-"""Drive the compiled model with a recording: P_PRV as the supply, the BDCV as recorded.
+"""
+Drive the compiled model with a recording: P_PRV as the supply, the BDCV as recorded.
 
 The paper fed its simulation the measured P_PRV as the supply (Section V). Here the supply
 state P_s of eq. (1) is prescribed on each grid interval (t_k, t_k+1]: set to the mean of the
@@ -14,17 +15,16 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-from numba import njit
-from scipy.signal import lfilter
-
 from hydro_rig_sim.errors import ModelDivergedError
 from hydro_rig_sim.model import RigParameters, RigState
 from hydro_rig_sim.model.chamber import physical_pressure
-from hydro_rig_sim.model.integrator import EVENT_COLUMNS, OK, advance, initial_contact
-from hydro_rig_sim.model.plant import PA, PB, PS, QA, QB, Coefficients
+from hydro_rig_sim.model.integrator import advance, EVENT_COLUMNS, initial_contact, OK
+from hydro_rig_sim.model.plant import Coefficients, PA, PB, PS, QA, QB
 from hydro_rig_sim.model.rig import check_state, default_initial_state
 from hydro_rig_sim.sensors import default_sensor_parameters
+from numba import njit
+import numpy as np
+from scipy.signal import lfilter
 
 #: Columns of the replay output, in this order.
 OUTPUTS = ('p_a', 'p_b', 'q_a', 'q_b')
@@ -32,7 +32,8 @@ OUTPUTS = ('p_a', 'p_b', 'q_a', 'q_b')
 
 @njit(cache=True)
 def replay(y, contact, period, supply, u_cmd, c, dt_max, n_out, out, events):
-    """Advance y over n_out - 1 grid intervals; out[k] = (P_A, P_B, Q_A, Q_B) at t_k.
+    """
+    Advance y over n_out - 1 grid intervals; out[k] = (P_A, P_B, Q_A, Q_B) at t_k.
 
     supply[k] and u_cmd[k] act on (t_k, t_k+1]. Returns (status, rows_written).
     """
@@ -55,7 +56,8 @@ def replay(y, contact, period, supply, u_cmd, c, dt_max, n_out, out, events):
 
 
 def initial_state(recording, params: RigParameters) -> tuple[RigState, str]:
-    """The model state at t_0 from the first samples, and a sentence saying where x came from.
+    """
+    Return the model state at t_0 from the first samples, and where x came from.
 
     P_A, P_B, P_PRV (and Q_A, Q_B when recorded, else 0) from the first samples; pressures
     below the cavitation floor are raised to it. x, v from ``ground_truth/piston`` if the bag
@@ -82,12 +84,13 @@ def initial_state(recording, params: RigParameters) -> tuple[RigState, str]:
 
 
 def sensor_filter(u: np.ndarray, gain: float) -> np.ndarray:
-    """The sensors' first-order low-pass y_k = y_k-1 + gain (u_k - y_k-1), y_0 = u_0."""
+    """Apply the sensors' first-order low-pass y_k = y_k-1 + gain (u_k - y_k-1), y_0 = u_0."""
     return lfilter([gain], [1.0, gain - 1.0], u, zi=[(1.0 - gain) * u[0]])[0]
 
 
 def unfilter(y: np.ndarray, gain: float) -> np.ndarray:
-    """Inverse of sensor_filter: the sensor's input from its output.
+    """
+    Inverse of sensor_filter: the sensor's input from its output.
 
     The transmitter's lag (0.68 ms with the default 233 Hz) would otherwise delay the
     prescribed supply, and with it the stroke and the impact; the inversion raises white noise
