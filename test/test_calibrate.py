@@ -64,9 +64,9 @@ def copy_bag(src, dst, *, bag_time=None, stamp_offset_ns=0, drop=(), extra=()):
         for conn, bag_ns, raw in reader.messages(connections=conns):
             index = seen[conn.topic] = seen.get(conn.topic, -1) + 1
             data = raw
-            if conn.msgtype == FLUID_PRESSURE:
-                if index in drop:
-                    continue
+            if conn.msgtype == FLUID_PRESSURE and index in drop:
+                continue
+            if conn.msgtype in (FLUID_PRESSURE, 'sensor_msgs/msg/JointState'):
                 msg = ts.deserialize_cdr(raw, conn.msgtype)
                 ns = msg.header.stamp.sec * 10 ** 9 + msg.header.stamp.nanosec + stamp_offset_ns
                 stamp = dataclasses.replace(msg.header.stamp, sec=ns // 10 ** 9,
@@ -135,6 +135,20 @@ def test_live_time_base_header_stamps_not_receive_time(bags, tmp_path):
         same = np.isfinite(live.signals[sig])
         assert np.array_equal(live.signals[sig][same], offline.signals[sig][same]), sig
     assert np.isnan(live.signals['p_a'][[500, 501, 777]]).all()
+    # Flows have no header: paired through receive order, none lost where p_a was.
+    assert np.isfinite(live.signals['q_a']).all() and np.isfinite(live.signals['q_b']).all()
+
+
+def test_output_keeps_the_starting_parameters(bags, capsys, tmp_path):
+    start = tmp_path / 'start.yaml'
+    start.write_text('m: 25.0\nc4: 650.0\n')
+    out = tmp_path / 'fitted.yaml'
+    code, text, err = run_cli(capsys, bags / 'tiny', '--fit', 'c4', '--params', start,
+                              '--out', out)
+    assert code == 0, err
+    ros = yaml.safe_load(out.read_text())['/**']['ros__parameters']
+    assert set(ros) == {'plant.m', 'plant.c4'} and ros['plant.m'] == 25.0
+    assert load_parameters(str(out)).m == 25.0
 
 
 def test_recorded_bdcv_commands_drive_the_replay(tmp_path):
@@ -142,9 +156,10 @@ def test_recorded_bdcv_commands_drive_the_replay(tmp_path):
     ts = jazzy_typestore()
     float64 = ts.types['std_msgs/msg/Float64']
     # The reversal scenario's BDCV profile as a controller would have published it.
-    # The node applies a command to the interval it arrives in: 0.1 ms after 0.5 s acts on
-    # (0.5, 0.501] s, where the emulator's scenario switches.
-    commands = [(int(t * 1e9) + 10 ** 5, float64(data=u)) for t, u in ((0.5, 0.0), (1.0, -1.0))]
+    # The node computes tick k + 1 right after publishing tick k: a command received 0.5 ms
+    # before 0.5 s is first used on (0.5, 0.501] s, where the emulator's scenario switches.
+    commands = [(int(t * 1e9) - 5 * 10 ** 5, float64(data=u))
+                for t, u in ((0.5, 0.0), (1.0, -1.0))]
     spec = TopicSpec('/bdcv/command', 'std_msgs/msg/Float64')
     copy_bag(tmp_path / 'rev', tmp_path / 'rev_cmd', extra=[(spec, commands)])
     with_cmd = load_recording(tmp_path / 'rev_cmd')

@@ -111,7 +111,14 @@ def cmd_calibrate(args) -> int:
         raise ParameterError(f'--out {out}: folder does not exist')
     rec = load_recording(args.bag, args.namespace, bdcv)
     k0, k1 = parse_window(args.window, rec.duration, rec.period)
+    if k1 <= rec.start:
+        raise ParameterError(f'--window {args.window}: ends before the replay can start '
+                             f'({rec.start * rec.period:.3f} s: first instant with every '
+                             'needed topic recorded)')
+    k0 = max(k0, rec.start)
     _, where = initial_state(rec, base)
+    where = f'{where}, at {rec.start * rec.period:.3f} s'
+
     used = [s for s in ('p_a', 'p_b', 'q_a', 'q_b') if s in rec.signals]
     print(f'{rec.path}: {rec.n} samples every {rec.period * 1e3:g} ms; fitting '
           f'{", ".join(used)} over {k0 * rec.period:.3f}..{k1 * rec.period:.3f} s; '

@@ -179,7 +179,7 @@ class Problem:
         steps = []
         try:
             for _ in range(NOISE_DRAWS):
-                draw = noise * rng.standard_normal(self.replayer.recording.n)
+                draw = noise * rng.standard_normal(len(saved) + 1)
                 self.replayer.supply[:] = saved + self.replayer.held_supply(draw)
                 dr = self.residuals(theta, self.k1) - fun
                 steps.append(-np.linalg.lstsq(jac, dr, rcond=None)[0])

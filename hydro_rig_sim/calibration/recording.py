@@ -4,12 +4,13 @@ Read a rig recording (rosbag2) into uniformly sampled arrays for the calibration
 Time base: the header stamps of ``sensors/p_a`` (the sample instants, simulation time in
 offline bags, the node clock in live recordings), never the bag time, which a live
 recording stamps with the receive time. ``std_msgs/Float64`` topics (flows, BDCV commands)
-carry no header: a flow sample is paired with the ``sensors/p_a`` sample of the same tick (by
-order when the counts agree, else through the local transport delay of ``sensors/p_a``, see
-``_Grid.stamp_at``), a command acts on the grid interval it arrives in. The grid is the median
-stamp interval of ``sensors/p_a``; pressures are converted from absolute (FluidPressure) to
-gauge with the bag's ambient pressure (``hydro_rig_sim.ambient_pressure_pa`` in its metadata,
-else ATMOSPHERIC_PRESSURE).
+carry no header: a flow sample is paired with the ``sensors/p_a`` sample received just before
+it (``_Grid.place_unstamped``), a command acts from the interval after the one it arrives in
+(``_Grid.tick_after``). The grid is
+the median stamp interval of ``sensors/p_a``; pressures are converted from absolute
+(FluidPressure) to gauge with the bag's ambient pressure (``hydro_rig_sim.ambient_pressure_pa``
+in its metadata, else ATMOSPHERIC_PRESSURE). The replay starts at ``start``, the first grid
+point with P_A, P_B, P_PRV and (if the bag has it) ``ground_truth/piston`` all recorded.
 """
 
 from __future__ import annotations
@@ -27,8 +28,6 @@ FITTED_SIGNALS = ('p_a', 'p_b', 'q_a', 'q_b')
 REQUIRED_SIGNALS = ('p_a', 'p_b', 'p_prv')
 PISTON_TOPIC = 'ground_truth/piston'
 AMBIENT_KEY = 'hydro_rig_sim.ambient_pressure_pa'
-#: Reference samples over which the transport delay of a live recording is taken (median).
-DELAY_WINDOW = 21
 
 
 @dataclass
@@ -45,8 +44,9 @@ class Recording:
     signals: dict
     bdcv: np.ndarray
     bdcv_source: str
-    piston: tuple | None            # (x, v) at t_0 from ground_truth/piston, if recorded
+    piston: tuple | None            # (x, v) at t_start from ground_truth/piston, if recorded
     ambient: float
+    start: int = 0                  # grid index where the replay starts
     topics: dict = field(default_factory=dict)   # signal -> topic name in the bag
 
     @property
@@ -177,15 +177,23 @@ def load_recording(path: Path | str, namespace: str | None = None,
                 lo, hi = BDCV_COMMAND_RANGE
                 bdcv[grid.tick_after(bag_ns):] = min(max(value, lo), hi)
         source = f'{topics["bdcv"]} ({len(rows[topics["bdcv"]])} commands)'
-    piston = None
+    have = np.all([np.isfinite(signals[sig]) for sig in REQUIRED_SIGNALS], axis=0)
+    piston, pose = None, None
     if 'piston' in topics and rows[topics['piston']]:
-        first = min(rows[topics['piston']], key=lambda r: r[1])
-        if grid.index(first[1]) == 0 and np.isfinite(first[2]):
-            piston = (first[2], first[3])
-    for sig in REQUIRED_SIGNALS:
-        if not np.isfinite(signals[sig][0]):
-            raise BagError(f'{path}: {topics[sig]} has no sample at the first p_a stamp')
-    return Recording(path, period_ns * 1e-9, signals, bdcv, source, piston, ambient, topics)
+        pose = np.full((n, 2), np.nan)
+        for _bag, stamp, x, v in rows[topics['piston']]:
+            k = grid.index(stamp)
+            if 0 <= k < n:
+                pose[k] = (x, v)
+        have &= np.isfinite(pose[:, 0])
+    if not have.any():
+        raise BagError(f'{path}: no instant with P_A, P_B, P_PRV'
+                       f'{" and the piston" if pose is not None else ""} all recorded')
+    start = int(np.argmax(have))
+    if pose is not None:
+        piston = tuple(map(float, pose[start]))
+    return Recording(path, period_ns * 1e-9, signals, bdcv, source, piston, ambient,
+                     topics=topics, start=start)
 
 
 class _Grid:
@@ -196,7 +204,6 @@ class _Grid:
         by_bag = np.argsort(ref[:, 0], kind='stable')
         self.ref_bag = ref[by_bag, 0]
         self.ref_stamp = ref[by_bag, 1]
-        self.ref_count = len(ref)
 
     def index(self, stamp_ns: int) -> int:
         return int(round((stamp_ns - self.t0) / self.period_ns))
@@ -211,42 +218,44 @@ class _Grid:
 
     def stamp_at(self, bag_ns: np.ndarray) -> np.ndarray:
         """
-        Estimated header stamp of messages received at bag times ``bag_ns``.
+        Return the stamp of the last reference sample received before each bag time.
 
-        Bag time minus the local transport delay: the median of (bag time - stamp) over the
-        DELAY_WINDOW reference samples received nearest (exact for offline bags, where bag time
-        = stamp; right to the tick for live ones while the delay jitters by less than half a
-        period).
+        Exact for offline bags (bag time = stamp); in a live recording the node publishes a
+        tick's messages together, so a message received after p_a of tick k and before p_a of
+        tick k + 1 belongs to tick k, or to k + 1 if it overtook that p_a.
         """
-        delay = self.ref_bag - self.ref_stamp
-        half = DELAY_WINDOW // 2
-        if len(delay) > DELAY_WINDOW:
-            padded = np.pad(delay, half, mode='edge')
-            delay = np.median(np.lib.stride_tricks.sliding_window_view(padded, DELAY_WINDOW),
-                              axis=1)
-        j = np.clip(np.searchsorted(self.ref_bag, bag_ns), 1, len(self.ref_bag) - 1)
-        left = self.ref_bag[j - 1]
-        nearer = np.where(bag_ns - left <= self.ref_bag[j] - bag_ns, j - 1, j)
-        return bag_ns - delay[nearer].astype(np.int64)
+        j = np.clip(np.searchsorted(self.ref_bag, bag_ns, side='right') - 1, 0, None)
+        return self.ref_stamp[j]
 
     def place_unstamped(self, rows: list) -> np.ndarray:
+        """
+        Place messages without a header on the grid, in receive order.
+
+        Each goes to the tick of the last p_a received before it, or to the tick after the
+        previous message of its topic if that is later (a p_a lost or overtaken: one message
+        per tick and topic).
+        """
         values = np.array([r[2] for r in rows], dtype=float)
-        if len(rows) == self.ref_count:      # one per tick, as published: pair by order
-            stamps = np.sort(self.ref_stamp)
-        else:
-            stamps = self.stamp_at(np.array([r[0] for r in rows], dtype=np.int64))
+        est = self.stamp_at(np.array([r[0] for r in rows], dtype=np.int64)) - self.t0
+        k = np.empty(len(est), dtype=np.int64)
+        last = -1
+        for i, e in enumerate(est // self.period_ns):
+            last = k[i] = max(int(e), last + 1)
         out = np.full(self.n, np.nan)
-        k = np.rint((stamps - self.t0) / self.period_ns).astype(np.int64)
         ok = (k >= 0) & (k < self.n)
         out[k[ok]] = values[ok]
         return out
 
     def tick_after(self, bag_ns: int) -> int:
         """
-        First grid interval that a command received at bag time ``bag_ns`` acts on.
+        Return the grid interval that a command received at bag time ``bag_ns`` acts on.
 
-        The node runs tick k at (about) its stamp t_k and integrates (t_k-1, t_k] with the
-        commands it holds then: a command arriving within (t_j, t_j+1) acts on interval j.
+        The node computes tick k + 1, which integrates (t_k, t_k+1] with the commands it holds,
+        right after it has published tick k, then waits for t_k+1 (ros/node.py): a command
+        received between the samples of t_j and t_j+1 is first used by tick j + 2, on
+        (t_j+1, t_j+2].
         """
         stamp = int(self.stamp_at(np.array([bag_ns], dtype=np.int64))[0])
-        return min(self.n - 1, max(0, (stamp - self.t0) // self.period_ns))
+        if bag_ns < self.ref_bag[0]:
+            return 0
+        return min(self.n - 1, max(0, (stamp - self.t0) // self.period_ns + 1))

@@ -57,7 +57,7 @@ def replay(y, contact, period, supply, u_cmd, c, dt_max, n_out, out, events):
 
 def initial_state(recording, params: RigParameters) -> tuple[RigState, str]:
     """
-    Return the model state at t_0 from the first samples, and where x came from.
+    Return the model state at the replay's start from the samples there, and where x came from.
 
     P_A, P_B, P_PRV (and Q_A, Q_B when recorded, else 0) from the first samples; pressures
     below the cavitation floor are raised to it. x, v from ``ground_truth/piston`` if the bag
@@ -67,7 +67,7 @@ def initial_state(recording, params: RigParameters) -> tuple[RigState, str]:
     sig = recording.signals
 
     def first(name, default=0.0):
-        value = sig[name][0] if name in sig else default
+        value = sig[name][recording.start] if name in sig else default
         return float(value) if np.isfinite(value) else default
 
     p = [max(first(name), params.P_v) for name in ('p_a', 'p_b', 'p_prv')]
@@ -78,7 +78,7 @@ def initial_state(recording, params: RigParameters) -> tuple[RigState, str]:
         x, v, where = params.L, 0.0, 'x = L, v = 0 assumed (no ground truth in the bag)'
     state = default_initial_state(params)._replace(
         x=x, v=v, p_a=p[0], p_b=p[1], p_prv=p[2], q_a=first('q_a'), q_b=first('q_b'),
-        spool=float(recording.bdcv[0]))
+        spool=float(recording.bdcv[recording.start]))
     check_state(state, params)
     return state, where
 
@@ -111,8 +111,9 @@ class Replayer:
         self.gain = {name: (1.0 if math.isinf(bandwidth[name]) else
                             1.0 - math.exp(-2.0 * math.pi * bandwidth[name] * recording.period))
                      for name in bandwidth}
-        self.supply = self.held_supply(recording.supply())
-        self.u_cmd = np.ascontiguousarray(recording.bdcv[:-1], dtype=np.float64)
+        self.start = recording.start
+        self.supply = self.held_supply(recording.supply()[self.start:])
+        self.u_cmd = np.ascontiguousarray(recording.bdcv[self.start:-1], dtype=np.float64)
         self.out = np.zeros((recording.n, len(OUTPUTS)))
         self.events = np.zeros((256, EVENT_COLUMNS))
 
@@ -122,8 +123,9 @@ class Replayer:
         return np.ascontiguousarray(0.5 * (p[:-1] + p[1:]))
 
     def simulate(self, params: RigParameters, end: int | None = None) -> dict:
-        """{signal: array over grid points 0..end} as the sensors would read it."""
-        n_out = self.recording.n if end is None else int(end) + 1
+        """{signal: array over grid points 0..end} as the sensors read it (NaN before start)."""
+        end = self.recording.n - 1 if end is None else int(end)
+        n_out = end + 1 - self.start
         state, _ = initial_state(self.recording, params)
         coeffs = Coefficients.from_parameters(params)
         y = np.array(state, dtype=np.float64)
@@ -131,9 +133,11 @@ class Replayer:
         status, rows = replay(y, contact, self.recording.period, self.supply, self.u_cmd,
                               coeffs, params.dt, n_out, self.out, self.events)
         if status != OK:
-            raise ModelDivergedError(f'model state became non-finite near '
-                                     f't = {rows * self.recording.period:.4f} s of the replay')
+            t_fail = (self.start + rows) * self.recording.period
+            raise ModelDivergedError(f'model state became non-finite near t = {t_fail:.4f} s '
+                                     'of the replay')
         result = {}
         for i, name in enumerate(OUTPUTS):
-            result[name] = sensor_filter(self.out[:n_out, i], self.gain[name])
+            result[name] = np.full(end + 1, np.nan)
+            result[name][self.start:] = sensor_filter(self.out[:n_out, i], self.gain[name])
         return result
