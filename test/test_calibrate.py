@@ -181,6 +181,8 @@ def test_bad_input_is_one_line(bags, capsys, tmp_path):
     assert_one_line_error(code, err, 'outside the bag')
     code, _, err = run_cli(capsys, bag, '--fit', 'E_max', '--bdcv', '2', '--out', out)
     assert_one_line_error(code, err, '--bdcv 2')
+    code, _, err = run_cli(capsys, bag, '--fit', 'E_max', '--out', tmp_path / 'no' / 'o.yaml')
+    assert_one_line_error(code, err, 'folder does not exist')
     code, _, err = run_cli(capsys, tmp_path, '--fit', 'E_max', '--out', out)
     assert_one_line_error(code, err, 'not a rosbag2 bag')
     code, _, err = run_cli(capsys, tmp_path / 'nothing', '--fit', 'E_max', '--out', out)
@@ -213,7 +215,7 @@ def test_fuzz_argument_parsers(text, duration):
         except ParameterError as err:
             assert '\n' not in str(err)
             continue
-        if parse is not None and isinstance(value, float):
+        if isinstance(value, float):
             assert -1.0 <= value <= 1.0 and math.isfinite(value)
     try:
         k0, k1 = parse_window(text, duration, period)

@@ -106,10 +106,10 @@ def cmd_calibrate(args) -> int:
     names = check_names([n.strip() for n in args.fit.split(',') if n.strip()])
     bdcv = parse_bdcv(args.bdcv)
     base = load_parameters(args.params)
-    out = Path(args.out) if args.out else default_out(args.bag)
-    if not out.resolve().parent.is_dir():
-        raise ParameterError(f'--out {out}: folder does not exist')
+    if args.out and not Path(args.out).resolve().parent.is_dir():
+        raise ParameterError(f'--out {args.out}: folder does not exist')
     rec = load_recording(args.bag, args.namespace, bdcv)
+    out = Path(args.out) if args.out else default_out(args.bag)
     k0, k1 = parse_window(args.window, rec.duration, rec.period)
     if k1 <= rec.start:
         raise ParameterError(f'--window {args.window}: ends before the replay can start '
