@@ -11,9 +11,10 @@ trust region treats as a failed step.
 
 Because the post-impact oscillation makes the cost multimodal in the parameters that set its
 frequency, the window is grown in stages from its start (FIRST_STAGE samples, then GROWTH
-times longer each stage, each starting from the previous optimum): a stage adds at most a few
-periods to what the previous one fitted, so the phase error it meets stays below half a
-period even when the start is tens of per cent off. The model runs to each stage's end only.
+times longer each stage, lengths weighted by how fast P_A moves, each stage starting from the
+previous optimum; see ``stage_ends``): a stage adds at most a few periods to what the previous
+one fitted, so the phase error it meets stays below half a period even when the start is tens
+of per cent off. The model runs to each stage's end only.
 
 Uncertainty (1 sigma) from the Jacobian at the optimum: cov = s^2 (J^T J)^-1 with
 s^2 = sum(r^2) / (m - n), the textbook estimate for independent residuals of equal variance
@@ -57,6 +58,10 @@ FINAL_TOL = 1e-8
 #: Draws and seed of the supply-noise propagation (see the module docstring).
 NOISE_DRAWS = 16
 NOISE_SEED = 20261214
+#: Weight (per sqrt(residual)) that holds the unknowns near the start in the intermediate
+#: stages: a direction the stage's data barely determine (the steady stroke fixes only a
+#: combination of the line losses and the friction) does not drift; the last stage is free.
+ANCHOR = 0.1
 PENALTY = 1e3
 MIN_POINTS = 10
 
@@ -146,7 +151,9 @@ class Problem:
         return {s: sim[s][self.k0:stop + 1] - self.data[s][:stop + 1 - self.k0]
                 for s in self.signals}
 
-    def residuals(self, theta, end: int) -> np.ndarray:
+    def residuals(self, theta, end: int, anchor=None, weight: float = 0.0) -> np.ndarray:
+        if weight > 0.0:
+            return np.concatenate([self.residuals(theta, end), weight * (theta - anchor)])
         self.evaluations += 1
         length = sum(int(np.isfinite(self.data[s][:end + 1 - self.k0]).sum())
                      for s in self.signals)
@@ -202,12 +209,15 @@ def fit(recording, base: RigParameters, names, k0: int, k1: int,
     rms_before, cost_before = prob.rms(base)
     theta = np.clip(prob.theta0, prob.lower, prob.upper)
     res = None
-    ends = stage_ends(k0, k1)
+    ends = stage_ends(k0, k1, recording.signals['p_a'])
+    anchor = theta.copy()
     for end in ends:
-        tol = FINAL_TOL if end == ends[-1] else STAGE_TOL
+        final = end == ends[-1]
+        tol = FINAL_TOL if final else STAGE_TOL
+        weight = 0.0 if final else ANCHOR * math.sqrt(end + 1 - k0)
         res = least_squares(prob.residuals, theta, bounds=(prob.lower, prob.upper),
-                            x_scale=1.0, diff_step=DIFF_STEP, args=(end,), method='trf',
-                            xtol=tol, ftol=tol, gtol=tol)
+                            x_scale=1.0, diff_step=DIFF_STEP, method='trf',
+                            args=(end, anchor, weight), xtol=tol, ftol=tol, gtol=tol)
         theta = res.x
         if progress is not None:
             progress(end, prob.params(theta), res)
@@ -238,12 +248,29 @@ def supply_noise(p_prv: np.ndarray) -> float:
     return float(1.4826 * np.median(np.abs(d - np.median(d))) / math.sqrt(2.0))
 
 
-def stage_ends(k0: int, k1: int) -> list:
-    """Last grid index of each stage: FIRST_STAGE samples, GROWTH times more each, then k1."""
-    ends, length = [], FIRST_STAGE
-    while k0 + length < k1:
-        ends.append(k0 + int(length))
-        length *= GROWTH
+def stage_ends(k0: int, k1: int, p_a: np.ndarray | None = None) -> list:
+    """
+    Return the last grid index of each stage: FIRST_STAGE samples, then GROWTH times more.
+
+    "More" is counted in samples weighted by how fast the recorded P_A moves (1 + its
+    5-sample-mean change over the window's median change): a stage reaches only a little way
+    past a sudden event (the impact) however long the quiet stroke before it was.
+    """
+    weight = np.ones(k1 + 1 - k0)
+    if p_a is not None and k1 - k0 > 10:
+        seg = p_a[k0:k1 + 1]
+        seg = np.where(np.isfinite(seg), seg, np.nanmean(seg))
+        change = np.abs(np.diff(np.convolve(seg, np.ones(5) / 5, mode='same'), prepend=seg[0]))
+        typical = np.median(change)
+        if typical > 0:
+            weight = 1.0 + change / typical
+    progress = np.cumsum(weight)
+    ends = []
+    end = min(k0 + FIRST_STAGE, k1)
+    while end < k1:
+        ends.append(end)
+        target = GROWTH * progress[end - k0]
+        end = max(end + 1, k0 + int(np.searchsorted(progress, target)))
     return ends + [k1]
 
 
