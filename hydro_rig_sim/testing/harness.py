@@ -1,0 +1,237 @@
+"""RigHarness: the rig node in lockstep, in-process, and the user's nodes in one executor.
+
+A test builds one (the ``hydro_rig`` fixture does), adds the nodes under test with
+``add_node(node, wait_for=(...))`` and advances simulated time with ``step``/``run_for``.  Each
+tick: the rig computes and publishes tick k+1 (the commands received since tick k act on its
+integration interval), then the executor runs the user's callbacks until every waited-for
+command topic has delivered a message since tick k+1 (the lockstep barrier, see
+hydro_rig_sim/lockstep.py) and nothing else is ready.  Tick 1 runs on the commands in force
+(defaults, scenario, ``command()``): a controller that answers samples has nothing to say
+before the first one.
+
+Every wait has a wall-clock timeout (``timeout``, s) and raises :class:`HarnessTimeout`
+naming what did not arrive; an exception in any callback propagates out of ``step`` (the
+executor is a SingleThreadedExecutor, which re-raises it), so the test fails.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any, Dict, Iterable, List, Optional
+
+import numpy as np
+from rclpy.executors import SingleThreadedExecutor, TimeoutException
+from rclpy.parameter import Parameter
+
+from hydro_rig_sim.constants import SENSOR_NAMES
+from hydro_rig_sim.lockstep import check_wait_for
+from hydro_rig_sim.testing.rig_node import RigNodeAdapter
+
+#: The CSV's column names (hydro_rig simulate --csv), the keys of ``trace()``.
+TRACE_COLUMNS = ('t', 'x', 'v', 'p_a', 'p_b', 'q_a', 'q_b', 'p_prv', 'u_bdcv')
+#: The keys of ``truth``.
+TRUTH_KEYS = ('x', 'v', 'p_a', 'p_b', 'p_prv', 'q_a', 'q_b', 'contact')
+#: Default wall-clock limit of every wait [s].
+DEFAULT_TIMEOUT = 10.0
+#: Slice of one executor wait while a condition is pending [s].
+_WAIT_SLICE = 0.05
+
+
+class HarnessTimeout(AssertionError):
+    """A wait of the harness ran out of wall-clock time (names what did not arrive)."""
+
+
+def rig_parameter_overrides(scenario: Optional[str] = None, params: Optional[Dict] = None,
+                            sensors: Optional[Dict] = None, seed: int = 0,
+                            sample_rate_hz: float = 1000.0, ground_truth: bool = True,
+                            node_params: Optional[Dict] = None) -> Dict[str, Any]:
+    """Map the ``hydro_rig`` marker's arguments to the rig node's ROS parameters.
+
+    ``params``: RigParameters names as ``hydro_rig params`` prints them (``plant.<name>``);
+    ``sensors``: ``{sensor: {field: value}}`` (``sensors.<sensor>.<field>``);
+    ``node_params``: any further node parameters by their full names.
+    """
+    values: Dict[str, Any] = {
+        'seed': int(seed), 'sample_rate_hz': float(sample_rate_hz),
+        'publish_ground_truth': bool(ground_truth), 'scenario': scenario or ''}
+    for name, value in (params or {}).items():
+        values[f'plant.{name}'] = value
+    for sensor, fields in (sensors or {}).items():
+        if sensor not in SENSOR_NAMES:
+            raise ValueError(f'sensors: unknown sensor {sensor!r} (known: {", ".join(SENSOR_NAMES)})')
+        if not isinstance(fields, dict):
+            raise ValueError(f'sensors.{sensor}: must be a dict {{field: value}}')
+        for field, value in fields.items():
+            values[f'sensors.{sensor}.{field}'] = value
+    values.update(node_params or {})
+    return values
+
+
+def _as_parameter(name: str, value: Any) -> Parameter:
+    if isinstance(value, int) and not isinstance(value, bool) and not name.startswith(
+            ('seed', 'realtime_priority', 'lockstep.steps_per_call')) and '.decimation' not in name:
+        value = float(value)   # `m=20` for a double parameter
+    if isinstance(value, tuple):
+        value = list(value)
+    return Parameter(name, value=value)
+
+
+class RigHarness:
+    """The rig node in lockstep, paused at t = 0, and an executor for the user's nodes."""
+
+    def __init__(self, context, scenario: Optional[str] = None, params: Optional[Dict] = None,
+                 sensors: Optional[Dict] = None, seed: int = 0, sample_rate_hz: float = 1000.0,
+                 namespace: str = '/', ground_truth: bool = True,
+                 timeout: float = DEFAULT_TIMEOUT, node_params: Optional[Dict] = None):
+        """Create the rig node on ``context`` (a ``hydro_rig`` marker's arguments)."""
+        if not timeout > 0:
+            raise ValueError(f'timeout: must be > 0 s (got {timeout})')
+        self.context = context
+        self.timeout = float(timeout)
+        overrides = rig_parameter_overrides(scenario, params, sensors, seed, sample_rate_hz,
+                                            ground_truth, node_params)
+        self._rig = RigNodeAdapter(
+            context, namespace, [_as_parameter(n, v) for n, v in overrides.items()])
+        self.node = self._rig.node
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        self._user_nodes: List[Any] = []
+        self._rows: List[tuple] = []
+        self._truth: Optional[Dict[str, float]] = None
+        self._closed = False
+
+    # ------------------------------------------------------------------ nodes
+    def add_node(self, node, wait_for: Iterable[str] = ()) -> None:
+        """Spin ``node`` in the harness' executor; the rig waits for its ``wait_for`` topics.
+
+        ``wait_for``: the command topics (``prv/command``, ``bdcv/command``, relative to the
+        rig's namespace) that ``node`` publishes once per sample.  Returns once the node's
+        publishers and subscriptions on rig topics are matched (discovery done).
+        """
+        topics = check_wait_for(wait_for)
+        self.executor.add_node(node)
+        self._user_nodes.append(node)
+        self._rig.barrier.add(topics)
+        self.spin_until(lambda: not self._rig.unmatched(node),
+                        lambda: f'discovery of node {node.get_name()!r}: '
+                        + '; '.join(self._rig.unmatched(node)))
+
+    # ------------------------------------------------------------------- time
+    @property
+    def t(self) -> float:
+        """Simulation time of the latest published tick [s] (k*T, counts on across resets)."""
+        return self._rig.tick_count * self._rig.period_ns * 1e-9
+
+    def step(self, n: int = 1) -> None:
+        """Advance ``n`` ticks; after each, run the user's callbacks up to the barrier."""
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
+            raise ValueError(f'step: n must be a whole number >= 0 (got {n!r})')
+        barrier = self._rig.barrier
+        for _ in range(int(n)):
+            sample, spool = self._rig.tick()
+            if sample is not None:
+                truth = sample.truth
+                self._truth = {key: truth[key] for key in TRUTH_KEYS}
+                self._rows.append((sample.stamp_ns, truth['x'], truth['v'], truth['p_a'],
+                                   truth['p_b'], truth['q_a'], truth['q_b'], truth['p_prv'],
+                                   spool))
+            if barrier.topics:   # the user's answers to this sample (all ready callbacks run)
+                self.spin_until(barrier.satisfied, lambda: self._barrier_text(barrier))
+            else:
+                self._drain()
+
+    def run_for(self, seconds: float) -> None:
+        """Advance by ``seconds`` of simulated time (rounded to whole ticks)."""
+        if not (isinstance(seconds, (int, float)) and np.isfinite(seconds) and seconds >= 0):
+            raise ValueError(f'run_for: seconds must be finite and >= 0 (got {seconds!r})')
+        self.step(int(round(seconds * 1e9 / self._rig.period_ns)))
+
+    def _barrier_text(self, barrier) -> str:
+        return (f'lockstep barrier after tick {self._rig.tick_count} (t={self.t:.6f} s): no '
+                f'message on {", ".join(barrier.missing())} since that tick was published')
+
+    # -------------------------------------------------------------- executor
+    def spin_until(self, condition, what, timeout: Optional[float] = None) -> None:
+        """Spin the executor until ``condition()``; raise HarnessTimeout naming ``what``."""
+        limit = self.timeout if timeout is None else timeout
+        deadline = time.monotonic() + limit
+        while not condition():
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                text = what() if callable(what) else what
+                raise HarnessTimeout(f'hydro_rig: timed out after {limit:g} s waiting for {text}')
+            # A constant timeout keeps the executor's generator of ready callbacks (a new
+            # argument would rebuild it and wait again).
+            self.executor.spin_once(timeout_sec=_WAIT_SLICE)
+
+    def _drain(self) -> None:
+        """Run every callback that is ready now (exceptions propagate)."""
+        executor = self.executor
+        while True:
+            try:
+                handler, _, _ = executor.wait_for_ready_callbacks(timeout_sec=0.0)
+            except TimeoutException:
+                return
+            handler()
+            exc = handler.exception()
+            if exc is not None:
+                raise exc
+
+    # ------------------------------------------------------------------ state
+    @property
+    def truth(self) -> Dict[str, float]:
+        """Latest ground truth (x, v, p_a, p_b, p_prv [Pa gauge], q_a, q_b, contact)."""
+        if self._truth is None:
+            return self._rig.initial_truth()
+        return dict(self._truth)
+
+    def trace(self) -> Dict[str, np.ndarray]:
+        """Ground truth of every tick since start or reset, by the CSV's column names."""
+        data = np.array(self._rows, dtype=np.float64).reshape(-1, len(TRACE_COLUMNS))
+        out = {name: data[:, i].copy() for i, name in enumerate(TRACE_COLUMNS)}
+        out['t'] = np.array([row[0] for row in self._rows], dtype=np.int64) * 1e-9
+        return out
+
+    # --------------------------------------------------------------- commands
+    def command(self, prv: Optional[float] = None, bdcv: Optional[float] = None) -> None:
+        """Set a command as if published on ``prv/command`` / ``bdcv/command`` (next tick)."""
+        for name, value in (('prv', prv), ('bdcv', bdcv)):
+            if value is not None:
+                self._rig.command(name, float(value))
+
+    def reset(self) -> None:
+        """Back to the initial state (as the ``reset`` service); the trace restarts."""
+        self._rig.reset()
+        self._rows = []
+        self._truth = None
+
+    def set_parameters(self, **values) -> None:
+        """Set rig parameters at run time: plant names (``tau_prv=0.03``) or node names.
+
+        Sensor fields as ``sensors__p_a__bias=1e3`` (``__`` stands for ``.``).  A refused
+        value raises ValueError with the node's reason.
+        """
+        known = set(self._rig.parameter_names())
+        params = []
+        for key, value in values.items():
+            name = key.replace('__', '.')
+            if name not in known and f'plant.{name}' in known:
+                name = f'plant.{name}'
+            if name not in known:
+                raise ValueError(f'set_parameters: unknown rig parameter {key!r}')
+            params.append(_as_parameter(name, value))
+        for param, result in zip(params, self.node.set_parameters(params)):
+            if not result.successful:
+                raise ValueError(f'set_parameters: {param.name}: {result.reason}')
+
+    # ---------------------------------------------------------------- cleanup
+    def close(self) -> None:
+        """Remove and destroy every node, shut the executor down (idempotent)."""
+        if self._closed:
+            return
+        self._closed = True
+        for node in self._user_nodes:
+            self.executor.remove_node(node)
+        self.executor.remove_node(self.node)
+        self.executor.shutdown(timeout_sec=1.0)
+        self._rig.destroy()

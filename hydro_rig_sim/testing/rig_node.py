@@ -1,0 +1,98 @@
+"""The node-specific layer of RigHarness: what the harness needs from the rig node.
+
+Everything the harness does to the rig goes through :class:`RigNodeAdapter`, so the harness
+itself knows nothing of the node's internals: create it in lockstep, tick once, the barrier,
+commands, reset, parameter names, discovery of a user's node.
+"""
+
+from __future__ import annotations
+
+from typing import Dict, List
+
+from hydro_rig_sim.lockstep import LOCKSTEP_TOPICS, LockstepBarrier
+from hydro_rig_sim.ros.node import HydroRigNode, NODE_NAME
+
+
+class RigNodeAdapter:
+    """A ``hydro_rig`` node in lockstep mode, driven by the harness (no tick thread)."""
+
+    def __init__(self, context, namespace: str, overrides: List):
+        """Create the node on ``context`` in ``namespace`` with parameter ``overrides``."""
+        self.node = HydroRigNode(NODE_NAME, context=context, namespace=namespace,
+                                 parameter_overrides=overrides,
+                                 start_parameter_services=False)
+        self.period_ns = self.node.period_ns
+        self._legacy = not hasattr(self.node, 'lockstep_tick')
+        if self._legacy:   # TEMPORARY until the node has lockstep (after node-split)
+            self.barrier = LockstepBarrier()
+            for sub in self.node.subscriptions:
+                for topic in LOCKSTEP_TOPICS:
+                    if sub.topic_name.endswith('/' + topic):
+                        sub.callback = self._legacy_wrap(sub.callback, topic)
+        else:
+            self.barrier = self.node.lockstep_barrier
+
+    def _legacy_wrap(self, callback, topic):
+        def wrapped(msg):
+            callback(msg)
+            self.barrier.arrived(topic)
+        return wrapped
+
+    @property
+    def tick_count(self) -> int:
+        """Ticks published since start."""
+        return self.node.tick_count
+
+    def tick(self):
+        """Compute and publish the next tick; return (TickSample or None, spool position)."""
+        if self._legacy:
+            self.node.step(1)
+            self.barrier.published()
+            sample = self.node._last_sample
+        else:
+            sample = self.node.lockstep_tick()
+        return sample, self.node.emulator.rig.state.spool
+
+    def initial_truth(self) -> Dict[str, float]:
+        """Ground truth of the current (initial) state, before any tick."""
+        state = self.node.emulator.rig.state
+        return {'x': state.x, 'v': state.v, 'p_a': state.p_a, 'p_b': state.p_b,
+                'p_prv': state.p_prv, 'q_a': state.q_a, 'q_b': state.q_b,
+                'contact': int(self.node.emulator.rig.contact)}
+
+    def command(self, name: str, value: float) -> None:
+        """Apply a command as the topic callback would."""
+        if self._legacy:
+            getattr(self.node.emulator, f'command_{name}')(value)
+        else:
+            self.node.apply_command(name, value)
+
+    def reset(self) -> None:
+        """As the reset service."""
+        if self._legacy:
+            from std_srvs.srv import Trigger
+            self.node._on_reset(Trigger.Request(), Trigger.Response())
+        else:
+            self.node.reset_rig()
+
+    def parameter_names(self) -> List[str]:
+        """Names of the node's parameters."""
+        return list(self.node.list_parameters([], 0).names)
+
+    def unmatched(self, user_node) -> List[str]:
+        """What of ``user_node``'s rig topics is not matched yet (empty when discovery is done)."""
+        rig = self.node
+        rig_subs = {s.topic_name: s for s in rig.subscriptions}
+        rig_pubs = {p.topic_name: p for p in rig.publishers}
+        missing = []
+        for pub in user_node.publishers:
+            if pub.topic_name in rig_subs and pub.get_subscription_count() == 0:
+                missing.append(f'publisher on {pub.topic_name} not matched')
+        for sub in user_node.subscriptions:
+            if sub.topic_name in rig_pubs and sub.get_publisher_count() == 0:
+                missing.append(f'subscription on {sub.topic_name} not matched')
+        return missing
+
+    def destroy(self) -> None:
+        """Destroy the rig node."""
+        self.node.destroy_node()
