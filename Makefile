@@ -1,7 +1,7 @@
 # hydro_rig_sim developer / CI entry points.
 #
 #   make venv    create .venv if missing and install requirements.txt + this package (editable)
-#   make test    venv, then pytest test/ (prints the 10 slowest durations)
+#   make test    venv, then pytest test/ examples/ (prints the 10 slowest durations)
 #   make run     venv, then $(RUN_CMD)
 #   make bench   venv, then benchmarks/bench_model.py, bench_node.py and bench_record.py
 #   make clean   remove build/test artefacts (keeps .venv);  make distclean  also removes .venv
@@ -23,7 +23,7 @@ STAMP := $(VENV)/.hydro_rig_sim-installed
 # The main job: the rig node playing the paper scenario in real time, one status line a second.
 RUN_CMD ?= hydro_rig_node --ros-args -p scenario:=paper -p status_period:=1.0
 PYTEST_ARGS ?= -q --durations=10
-TESTS ?= test/
+TESTS ?= test/ examples/
 
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export PYTHONUNBUFFERED := 1
