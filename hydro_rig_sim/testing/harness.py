@@ -1,13 +1,12 @@
 """RigHarness: the rig node in lockstep, in-process, and the user's nodes in one executor.
 
 A test builds one (the ``hydro_rig`` fixture does), adds the nodes under test with
-``add_node(node, wait_for=(...))`` and advances simulated time with ``step``/``run_for``.  Each
-tick: the rig computes and publishes tick k+1 (the commands received since tick k act on its
-integration interval), then the executor runs the user's callbacks until every waited-for
-command topic has delivered a message since tick k+1 (the lockstep barrier, see
-hydro_rig_sim/lockstep.py) and nothing else is ready.  Tick 1 runs on the commands in force
-(defaults, scenario, ``command()``): a controller that answers samples has nothing to say
-before the first one.
+``add_node(node, wait_for=(...))`` and advances simulated time with ``step``/``run_for``.
+Before each tick k+1 the executor runs the user's callbacks until every waited-for command
+topic has delivered a message since tick k was published (the lockstep barrier, see
+hydro_rig_sim/lockstep.py; without waited-for topics: until no callback is ready).  As over
+DDS, tick 1 waits for a first message on every waited-for topic, so a controller publishes
+one command before the first sample (the examples do when their publisher has matched).
 
 Every wait has a wall-clock timeout (``timeout``, s) and raises :class:`HarnessTimeout`
 naming what did not arrive; an exception in any callback propagates out of ``step`` (the
@@ -123,11 +122,17 @@ class RigHarness:
         return self._rig.tick_count * self._rig.period_ns * 1e-9
 
     def step(self, n: int = 1) -> None:
-        """Advance ``n`` ticks; after each, run the user's callbacks up to the barrier."""
+        """Advance ``n`` ticks, each once the barrier holds; return after the answers to the last.
+
+        Before tick k+1 the executor runs the user's callbacks until every waited-for topic
+        has delivered a message since tick k (for tick 1: a first message, as the node over
+        DDS); after the last tick, until the answers to it have arrived (or, without waited-for
+        topics, until no callback is ready).
+        """
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
             raise ValueError(f'step: n must be a whole number >= 0 (got {n!r})')
-        barrier = self._rig.barrier
         for _ in range(int(n)):
+            self._wait_barrier()
             sample, spool = self._rig.tick()
             if sample is not None:
                 truth = sample.truth
@@ -135,10 +140,15 @@ class RigHarness:
                 self._rows.append((sample.stamp_ns, truth['x'], truth['v'], truth['p_a'],
                                    truth['p_b'], truth['q_a'], truth['q_b'], truth['p_prv'],
                                    spool))
-            if barrier.topics:   # the user's answers to this sample (all ready callbacks run)
-                self.spin_until(barrier.satisfied, lambda: self._barrier_text(barrier))
-            else:
-                self._drain()
+        if n:
+            self._wait_barrier()
+
+    def _wait_barrier(self) -> None:
+        barrier = self._rig.barrier
+        if barrier.topics:
+            self.spin_until(barrier.satisfied, lambda: self._barrier_text(barrier))
+        else:
+            self._drain()
 
     def run_for(self, seconds: float) -> None:
         """Advance by ``seconds`` of simulated time (rounded to whole ticks)."""
@@ -147,8 +157,13 @@ class RigHarness:
         self.step(int(round(seconds * 1e9 / self._rig.period_ns)))
 
     def _barrier_text(self, barrier) -> str:
-        return (f'lockstep barrier after tick {self._rig.tick_count} (t={self.t:.6f} s): no '
-                f'message on {", ".join(barrier.missing())} since that tick was published')
+        missing = ', '.join(barrier.missing())
+        if not barrier.started:
+            return (f'a first message on {missing} (lockstep barrier before tick 1: a '
+                    'controller publishes one command before the first sample, e.g. once its '
+                    'publisher has matched)')
+        return (f'a message on {missing} since tick {self._rig.tick_count} '
+                f'(t={self.t:.6f} s) was published (lockstep barrier)')
 
     # -------------------------------------------------------------- executor
     def spin_until(self, condition, what, timeout: Optional[float] = None) -> None:
