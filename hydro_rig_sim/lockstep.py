@@ -40,6 +40,7 @@ class LockstepBarrier:
         self._seen: set = set()
         #: False until a first message has arrived on every listed topic.
         self.started = not self.topics
+        self._published = False
         #: Ticks published because the wall-clock guard expired.
         self.timeouts = 0
 
@@ -47,6 +48,8 @@ class LockstepBarrier:
         """Also wait for ``topics`` from now on (the harness adds a node's topics)."""
         added = [t for t in check_wait_for(topics) if t not in self.topics]
         self.topics = self.topics + tuple(added)
+        if added and not self._published:   # before tick 1: wait for a first message
+            self.started = self._seen.issuperset(self.topics)
 
     def arrived(self, topic: str) -> bool:
         """Record a message on ``topic``; return True if the barrier is now satisfied."""
@@ -70,6 +73,6 @@ class LockstepBarrier:
         ``timed_out``: the tick was published because the wall-clock guard expired.
         """
         self._seen.clear()
-        self.started = True
+        self.started = self._published = True
         if timed_out:
             self.timeouts += 1
