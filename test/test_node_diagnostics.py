@@ -55,7 +55,7 @@ def test_names_hardware_id_and_ok_levels():
      'timing', DiagnosticStatus.STALE, 'no tick'),
     ({'timing': dataclasses.replace(TIMING, lockstep_timeouts_window=2,
                                     lockstep_timeouts_total=5)},
-     'timing', DiagnosticStatus.ERROR, 'lockstep'),
+     'timing', DiagnosticStatus.WARN, 'lockstep'),
 ])
 def test_levels_mean_what_they_say(changes, task, level, words):
     tasks = _by_task(D.build_statuses(_snapshot(**changes)))

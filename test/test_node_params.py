@@ -50,7 +50,8 @@ def test_rig_yaml_sensor_values_equal_the_sensor_defaults(rig_yaml):
 
 
 def test_rig_yaml_lists_exactly_the_declared_parameters_at_their_defaults(rig_yaml):
-    specs = {s.name: s for s in P.parameter_specs()}
+    # An empty array cannot be written in a parameter file (it has no type): commented out.
+    specs = {s.name: s for s in P.parameter_specs() if s.default != []}
     assert rig_yaml.keys() == specs.keys()
     for name, spec in specs.items():
         assert rig_yaml[name] == spec.default and type(rig_yaml[name]) is type(spec.default), name

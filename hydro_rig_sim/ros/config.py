@@ -15,6 +15,7 @@ import types
 from typing import Any, Dict, Mapping, Optional, Tuple
 
 from hydro_rig_sim.errors import ParameterError
+from hydro_rig_sim.lockstep import check_wait_for
 from hydro_rig_sim.model import RigParameters
 from hydro_rig_sim.sensors import SensorParameters
 
@@ -51,6 +52,15 @@ class NodeConfig:
     bdcv_initial_command = property(lambda self: float(self.values['bdcv.initial_command']))
     realtime_priority = property(lambda self: int(self.values['realtime_priority']))
     status_period = property(lambda self: float(self.values['status_period']))  # live
+    lockstep = property(lambda self: bool(self.values['lockstep']))
+    lockstep_wait_for = property(lambda self: tuple(self.values['lockstep.wait_for']))
+    lockstep_timeout = property(lambda self: float(self.values['lockstep.timeout']))
+    steps_per_call = property(lambda self: int(self.values['lockstep.steps_per_call']))  # live
+
+    @property
+    def sim_time(self) -> bool:
+        """Tell whether the node is the time source (/clock, stamps k*T from 0)."""
+        return self.publish_clock or self.lockstep
 
     @property
     def status_period_ns(self) -> int:
@@ -92,6 +102,12 @@ def config_from_values(values: Mapping[str, Any],
         raise ParameterError(
             f'real_time_factor: must be 1.0 unless publish_clock is true '
             f'(got {config.real_time_factor:g})')
+    try:
+        check_wait_for(config.lockstep_wait_for)
+    except ValueError as exc:
+        raise ParameterError(str(exc)) from None
+    if config.lockstep_wait_for and not config.lockstep:
+        raise ParameterError('lockstep.wait_for: only with lockstep:=true')
     if config.prv_initial_setpoint > rig.p_prv_max:
         raise ParameterError(
             f'prv.initial_setpoint: must be within [0, plant.p_prv_max={rig.p_prv_max:g}] Pa '

@@ -12,7 +12,7 @@ one status per task, named ``<fully qualified node name>: <task>``, each with th
   refused (non-finite) or clamped in the window.
 * ``timing`` -- live runs only (``timing`` None offline): real-time factor, lags, missed
   ticks: WARN missed deadlines / behind real time; STALE no tick in the window
-  (stopped, inactive, or waiting for a lockstep step); ERROR/WARN lockstep timeouts
+  (stopped, inactive, or waiting for a lockstep step); WARN lockstep timeouts
   (``lockstep_timeouts_window``, filled by the lockstep work).
 
 Figures that a run does not have are left out, never invented: offline bags have no
@@ -116,7 +116,7 @@ def timing_status(t: TimingFigures) -> Tuple[int, str, Dict[str, str]]:
     target = t.real_time_factor_target
     level, message = OK, 'on time'
     if t.lockstep_timeouts_window:
-        level, message = ERROR, f'{t.lockstep_timeouts_window} lockstep timeouts in the window'
+        level, message = WARN, f'{t.lockstep_timeouts_window} lockstep timeouts in the window'
     elif t.ticks_window == 0:
         level, message = STALE, 'no tick in the last window'
     elif t.ticks_missed_window:

@@ -16,7 +16,7 @@ Interface (names relative to the node namespace, see topics.py):
   subscribes  prv/command, bdcv/command            std_msgs/Float64, best effort
   publishes   sensors/*, ground_truth/*            one sample per tick, reliable
               /diagnostics (1 Hz), /clock (publish_clock only)
-  service     reset                                std_srvs/Trigger
+  service     reset, step (lockstep)               std_srvs/Trigger
 
 Public API of HydroRigNode (what tests and the lockstep work use)
   config            current NodeConfig (swapped atomically on each accepted live change)
@@ -32,6 +32,8 @@ Public API of HydroRigNode (what tests and the lockstep work use)
   on_fatal          callable(exc) run by a dying tick thread (main() shuts rclpy down)
   diagnostics_snapshot(), publish_diagnostics()
   lockstep_timeouts  hook: None or callable() -> (window, total) lockstep timeouts
+  lockstep          the LockstepDriver (lockstep.py): barrier, tick(), step service, guard
+  apply_command(name, value), reset_rig()   as a command message / the reset service
 
 Timing
 ------
@@ -63,6 +65,7 @@ from hydro_rig_sim.model import Contact
 from hydro_rig_sim.scenarios import load_scenario
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos_overriding_options import QoSOverridingOptions
@@ -73,6 +76,7 @@ from . import diagnostics as D
 from . import param_binding
 from .commands import command_inputs
 from .config import changed_sensors, NodeConfig
+from .lockstep import LockstepDriver, RELIABLE_COMMANDS
 from .messages import cdr_matches_rmw
 from .pacing import LagStats, quantile
 from .ticker import one_line, Ticker
@@ -102,6 +106,7 @@ class HydroRigNode(Node):
         self.lock = threading.RLock()
         self.lockstep_timeouts: Optional[Callable[[], Tuple[int, int]]] = None
         cfg = param_binding.declare(self)
+        self._lockstep_mode = cfg.lockstep
         scenario = None
         if cfg.scenario:
             try:
@@ -127,23 +132,29 @@ class HydroRigNode(Node):
                 pubs[spec.name] = self._make_publisher(spec.name)
         if cfg.publish_ground_truth:
             pubs = self._with_ground_truth(pubs)
-        self._clock_pub = self._make_publisher(CLOCK_TOPIC) if cfg.publish_clock else None
+        self._clock_pub = self._make_publisher(CLOCK_TOPIC) if cfg.sim_time else None
         self._live: Tuple[NodeConfig, Dict[str, object]] = (cfg, pubs)
         self._fast_cdr = cdr_matches_rmw()
         self._ticker = Ticker(self._emu, self.lock, lambda: self._live, self._clock_pub,
                               self._fast_cdr, lambda: self.get_clock().now().nanoseconds,
                               self.get_logger(), self._housekeeping, self._on_anchor,
                               self.context.ok)
-        # Commands (best effort: matches reliable and best-effort publishers).
+        self._lockstep = LockstepDriver(self, self._ticker, self._clock_pub)
+        self.lockstep_timeouts = self._lockstep.timeouts if cfg.lockstep else None
+        # Commands: best effort (matches reliable and best-effort publishers); reliable in
+        # lockstep, so that no barrier message is dropped.
         self._inputs = command_inputs(self._emu, self.lock, self.get_logger().warning)
         self._subs = [
             self.create_subscription(
-                Float64, cmd.topic, cmd, qos_profile(TOPICS_BY_NAME[cmd.topic].qos),
+                Float64, cmd.topic, self._command_callback(cmd),
+                RELIABLE_COMMANDS if cfg.lockstep else qos_profile(TOPICS_BY_NAME[cmd.topic].qos),
                 qos_overriding_options=QoSOverridingOptions.with_default_policies())
             for cmd in self._inputs.values()]
         self._reset_srv = self.create_service(Trigger, 'reset', self._on_reset)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         clock = f'sim time x{cfg.real_time_factor:g}' if cfg.publish_clock else 'wall clock'
+        if cfg.lockstep:
+            clock = f'lockstep (waits for {", ".join(cfg.lockstep_wait_for) or "step calls"})'
         self.get_logger().info(
             f'rig emulator ready: {cfg.sample_rate_hz:g} Hz, {clock}, '
             f'scenario {self._scenario_name or "none"}, ground truth '
@@ -151,9 +162,20 @@ class HydroRigNode(Node):
 
     def _make_publisher(self, topic: str):
         spec = TOPICS_BY_NAME[topic]
+        # Lockstep: no default QoS-event handlers on the publishers (one wait-set entity
+        # each, waited on every tick); the subscriptions keep theirs.
+        events = PublisherEventCallbacks(use_default_callbacks=not self._lockstep_mode)
         return self.create_publisher(
-            msg_class(spec.type), spec.name, qos_profile(spec.qos),
+            msg_class(spec.type), spec.name, qos_profile(spec.qos), event_callbacks=events,
             qos_overriding_options=QoSOverridingOptions.with_default_policies())
+
+    def _command_callback(self, cmd):
+        lockstep = self._lockstep
+
+        def callback(msg):
+            cmd(msg)
+            lockstep.arrived(cmd.topic)
+        return callback
 
     def _with_ground_truth(self, pubs: Dict[str, object]) -> Dict[str, object]:
         """Return a new publisher map including every ground-truth publisher."""
@@ -269,14 +291,31 @@ class HydroRigNode(Node):
         self.get_logger().info(response.message)
         return response
 
+    # ---------------------------------------------------------------- lockstep
+    @property
+    def lockstep(self) -> LockstepDriver:
+        """Return the lockstep driver (barrier, step service, guard; see ros/lockstep.py)."""
+        return self._lockstep
+
+    def apply_command(self, name: str, value: float) -> None:
+        """Apply a command of input ``name`` as if it arrived on its topic (no barrier)."""
+        self._inputs[name](Float64(data=float(value)))
+
+    def reset_rig(self) -> str:
+        """Reset as the reset service does; return its message."""
+        return self._on_reset(Trigger.Request(), Trigger.Response()).message
+
     # ---------------------------------------------------------------- ticking
     def step(self, n: int = 1) -> None:
         """Run n ticks now, in the calling thread (only while the tick thread is not running)."""
         self._ticker.step(n)
 
     def start(self) -> None:
-        """Start the real-time tick thread (idempotent)."""
-        self._ticker.start()
+        """Start the real-time tick thread (idempotent); in lockstep, the lockstep driver."""
+        if self.config.lockstep:
+            self._lockstep.begin()
+        else:
+            self._ticker.start()
 
     def stop(self, timeout: float = 5.0) -> None:
         """Stop the tick thread and wait for it (at most ``timeout`` s)."""
@@ -286,6 +325,8 @@ class HydroRigNode(Node):
         """Stop the tick thread, then destroy the node."""
         if hasattr(self, '_ticker'):
             self._ticker.stop()
+        if hasattr(self, '_lockstep'):
+            self._lockstep.destroy()
         return super().destroy_node()
 
     # ---------------------------------------------------------- housekeeping
@@ -332,7 +373,8 @@ class HydroRigNode(Node):
         us = 1e-3
         timing = D.TimingFigures(
             real_time_factor=self._rtf_achieved,
-            real_time_factor_target=cfg.real_time_factor if cfg.publish_clock else 1.0,
+            real_time_factor_target=(0.0 if cfg.lockstep   # lockstep: no speed target
+                                     else cfg.real_time_factor if cfg.publish_clock else 1.0),
             ticks_window=ticks, ticks_missed=lag.missed, ticks_missed_window=window_missed,
             lag_median_us_window=quantile(window, 0.5) * us,
             lag_p99_us_window=quantile(window, 0.99) * us,
@@ -351,7 +393,7 @@ class HydroRigNode(Node):
         with self.lock:
             return D.emulator_snapshot(
                 self._emu, self.get_fully_qualified_name(), contact,
-                'sim (/clock)' if cfg.publish_clock else 'wall', diverged=self._ticker.diverged,
+                'sim (/clock)' if cfg.sim_time else 'wall', diverged=self._ticker.diverged,
                 commands_refused_window=refused, commands_clamped_window=clamped,
                 timing=timing, extra=extra)
 

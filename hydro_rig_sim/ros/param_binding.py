@@ -45,6 +45,9 @@ def type_name(value: Any) -> str:
 def coerce(spec_: P.ParamSpec, value: Any) -> Any:
     """Return ``value`` as the spec's type (integer -> double allowed) or raise ParameterError."""
     want = type(spec_.default)
+    if want is list and isinstance(value, (list, tuple)) and all(
+            isinstance(v, str) for v in value):
+        return list(value)
     if want is float and type(value) is int:
         return float(value)
     if type(value) is not want:

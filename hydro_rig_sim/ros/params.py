@@ -52,7 +52,8 @@ class ParamSpec:
 
     @property
     def type_name(self) -> str:
-        return {bool: "bool", int: "integer", float: "double", str: "string"}[type(self.default)]
+        return {bool: "bool", int: "integer", float: "double", str: "string",
+                list: "string array"}[type(self.default)]
 
 
 def _node_specs() -> List[ParamSpec]:
@@ -93,6 +94,24 @@ def _node_specs() -> List[ParamSpec]:
                   "SCHED_FIFO priority of the tick thread (1..99; needs CAP_SYS_NICE or an "
                   "rtprio limit, else a warning and normal scheduling); 0 = normal scheduling. "
                   "Ignored when real_time_factor is 0 [-]", True, "node", range=(0, 99)),
+        ParamSpec("lockstep", False,
+                  "lockstep mode: the node is its own time source (/clock and stamps k*T from "
+                  "0) and never advances on the wall clock, only when every lockstep.wait_for "
+                  "topic has delivered since the last tick, on the step service or on the "
+                  "lockstep.timeout guard; command subscriptions become reliable [bool]",
+                  True, "node"),
+        ParamSpec("lockstep.wait_for", [],
+                  "relative command topics (prv/command, bdcv/command) a controller publishes "
+                  "once per sample; the next tick waits for one message on each (empty: only "
+                  "the step service advances) [topic names]", True, "node",
+                  constraints="each of prv/command, bdcv/command; only with lockstep"),
+        ParamSpec("lockstep.timeout", 0.0,
+                  "lockstep guard [s, wall clock]: when the barrier has waited this long the "
+                  "node advances with the commands in force and counts a lockstep timeout in "
+                  "/diagnostics (WARN); 0 = wait forever", True, "node", range=(0.0, 3600.0)),
+        ParamSpec("lockstep.steps_per_call", 1,
+                  "ticks advanced by one call of the step service (std_srvs/Trigger) [-]",
+                  False, "node", range=(1, 1_000_000)),
         ParamSpec("status_period", 0.0,
                   "period of the one-line status log (sim time, x, P_A, P_B [bar gauge], "
                   "contact, real-time factor) [s]; 0 = off", False, "node",
@@ -152,7 +171,8 @@ def descriptor(spec: ParamSpec):
     from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                     ParameterType)
     types = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
-             float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING}
+             float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING,
+             list: ParameterType.PARAMETER_STRING_ARRAY}
     d = ParameterDescriptor(name=spec.name, type=types[type(spec.default)],
                             description=spec.description, read_only=spec.read_only,
                             additional_constraints=spec.constraints)
@@ -241,6 +261,8 @@ def _yaml_value(value) -> str:
         elif "." not in text and "e" not in text:
             text += ".0"
         return text
+    if isinstance(value, list):
+        return "[" + ", ".join(_yaml_value(v) for v in value) + "]"
     return "'" + str(value).replace("'", "''") + "'"
 
 
@@ -264,8 +286,14 @@ def render_parameter_file() -> str:
     ]
     tree: Dict = {}
     comments: Dict[Tuple[str, ...], str] = {}
-    for spec in parameter_specs():
+    specs = parameter_specs()
+    leaves = {spec.name for spec in specs}
+    for spec in specs:
         path = tuple(spec.name.split("."))
+        for i in range(1, len(path)):   # a parameter that is also a prefix: dotted keys
+            if ".".join(path[:i]) in leaves:
+                path = path[:i - 1] + (".".join(path[i - 1:]),)
+                break
         node = tree
         for part in path[:-1]:
             node = node.setdefault(part, {})
@@ -279,6 +307,8 @@ def render_parameter_file() -> str:
             if isinstance(value, dict):
                 lines.append(f"{pad}{key}:")
                 emit(value, sub, indent + 1)
+            elif value == []:   # a parameter file cannot hold an empty array (no type)
+                lines.append(f"{pad}# {key}: ['prv/command']  # default empty; {comments[sub]}")
             else:
                 lines.append(f"{pad}{key}: {_yaml_value(value)}  # {comments[sub]}")
 

@@ -49,7 +49,7 @@ class Ticker:
         self._housekeeping, self._on_anchor, self._ok = housekeeping, on_anchor, ok
         cfg = live()[0]
         self.k = 0
-        self.stamp_base_ns = 0 if cfg.publish_clock else ros_now_ns()
+        self.stamp_base_ns = 0 if cfg.sim_time else ros_now_ns()
         self.lag = LagStats()
         self.last_sample = None
         self.diverged: Optional[str] = None

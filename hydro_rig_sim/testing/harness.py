@@ -52,7 +52,8 @@ def rig_parameter_overrides(scenario: Optional[str] = None, params: Optional[Dic
     """
     values: Dict[str, Any] = {
         'seed': int(seed), 'sample_rate_hz': float(sample_rate_hz),
-        'publish_ground_truth': bool(ground_truth), 'scenario': scenario or ''}
+        'publish_ground_truth': bool(ground_truth), 'scenario': scenario or '',
+        'lockstep': True}
     for name, value in (params or {}).items():
         values[f'plant.{name}'] = value
     for sensor, fields in (sensors or {}).items():

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Dict, List
 
-from hydro_rig_sim.lockstep import LOCKSTEP_TOPICS, LockstepBarrier
+from hydro_rig_sim.lockstep import LockstepBarrier
 from hydro_rig_sim.ros.node import HydroRigNode, NODE_NAME
 
 
@@ -22,21 +22,7 @@ class RigNodeAdapter:
                                  parameter_overrides=overrides,
                                  start_parameter_services=False)
         self.period_ns = self.node.period_ns
-        self._legacy = not hasattr(self.node, 'lockstep_tick')
-        if self._legacy:   # TEMPORARY until the node has lockstep (after node-split)
-            self.barrier = LockstepBarrier()
-            for sub in self.node.subscriptions:
-                for topic in LOCKSTEP_TOPICS:
-                    if sub.topic_name.endswith('/' + topic):
-                        sub.callback = self._legacy_wrap(sub.callback, topic)
-        else:
-            self.barrier = self.node.lockstep_barrier
-
-    def _legacy_wrap(self, callback, topic):
-        def wrapped(msg):
-            callback(msg)
-            self.barrier.arrived(topic)
-        return wrapped
+        self.barrier: LockstepBarrier = self.node.lockstep.barrier
 
     @property
     def tick_count(self) -> int:
@@ -45,12 +31,7 @@ class RigNodeAdapter:
 
     def tick(self):
         """Compute and publish the next tick; return (TickSample or None, spool position)."""
-        if self._legacy:
-            self.node.step(1)
-            self.barrier.published()
-            sample = self.node._last_sample
-        else:
-            sample = self.node.lockstep_tick()
+        sample = self.node.lockstep.tick()
         return sample, self.node.emulator.rig.state.spool
 
     def initial_truth(self) -> Dict[str, float]:
@@ -62,18 +43,11 @@ class RigNodeAdapter:
 
     def command(self, name: str, value: float) -> None:
         """Apply a command as the topic callback would."""
-        if self._legacy:
-            getattr(self.node.emulator, f'command_{name}')(value)
-        else:
-            self.node.apply_command(name, value)
+        self.node.apply_command(name, value)
 
     def reset(self) -> None:
         """As the reset service."""
-        if self._legacy:
-            from std_srvs.srv import Trigger
-            self.node._on_reset(Trigger.Request(), Trigger.Response())
-        else:
-            self.node.reset_rig()
+        self.node.reset_rig()
 
     def parameter_names(self) -> List[str]:
         """Names of the node's parameters."""
