@@ -1,0 +1,173 @@
+"""hydro_rig_node in lockstep over real DDS: a child process (hydro_rig_process), the
+controller and probes in this process on the test's own domain (ros_context).
+
+Waits are spin-until-condition with wall-clock limits; "nothing arrives" is checked by
+spinning the executor for a fixed window while counting (an absence cannot be awaited).
+"""
+
+import re
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+import pytest
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import FluidPressure
+from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
+
+PERIOD_NS = 1_000_000
+RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+SILENCE_S = 1.0      # wall window in which nothing may arrive
+
+
+def _ns(stamp):
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+class Controller(Node):
+    """Answer every sensors/p_prv sample with a prv/command (unless silenced)."""
+
+    def __init__(self, context, value=9e5):
+        super().__init__('lockstep_test_controller', context=context)
+        self.value, self.answer = value, True
+        self.samples, self.clock, self.diagnostics = [], [], []
+        self.pub = self.create_publisher(Float64, 'prv/command', 10)
+        self.create_subscription(FluidPressure, 'sensors/p_prv', self.on_sample, RELIABLE)
+        self.create_subscription(Clock, '/clock', lambda m: self.clock.append(_ns(m.clock)),
+                                 RELIABLE)
+        self.create_subscription(DiagnosticArray, '/diagnostics', self.diagnostics.append,
+                                 RELIABLE)
+        self.step_client = self.create_client(Trigger, 'step')
+
+    def on_sample(self, msg):
+        self.samples.append((_ns(msg.header.stamp), msg.fluid_pressure))
+        if self.answer:
+            self.pub.publish(Float64(data=self.value))
+
+
+@pytest.fixture
+def controller(ros_context):
+    node = Controller(ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    node.executor_ = executor
+    yield node
+    executor.remove_node(node)
+    executor.shutdown(timeout_sec=1.0)
+    node.destroy_node()
+
+
+def spin_until(node, condition, what, timeout=30.0):
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if time.monotonic() > deadline:
+            raise AssertionError(f'timed out after {timeout} s waiting for {what}')
+        node.executor_.spin_once(timeout_sec=0.02)
+
+
+def spin_for(node, seconds):
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        node.executor_.spin_once(timeout_sec=0.02)
+
+
+def matched(node):
+    spin_until(node, lambda: node.pub.get_subscription_count() > 0
+               and all(s.get_publisher_count() > 0 for s in node.subscriptions
+                       if s.topic_name in ('/sensors/p_prv', '/clock')),
+               'discovery of the rig process')
+
+
+@pytest.mark.hydro_rig(wait_for=['prv/command'], seed=1)
+def test_no_tick_while_the_controller_is_silent(hydro_rig_process, controller):
+    controller.answer = False
+    matched(controller)
+    spin_for(controller, SILENCE_S)
+    assert controller.samples == [] and controller.clock == []   # nothing before a command
+    controller.pub.publish(Float64(data=9e5))                     # the first message
+    spin_until(controller, lambda: len(controller.samples) == 1, 'sample 1')
+    spin_for(controller, SILENCE_S)
+    assert len(controller.samples) == 1                           # waits for the answer
+    assert controller.clock == [0, PERIOD_NS]                     # /clock k*T from 0
+    controller.answer = True
+    controller.pub.publish(Float64(data=9e5))
+    spin_until(controller, lambda: len(controller.samples) >= 200, '200 samples')
+    stamps = [s for s, _ in controller.samples[:200]]
+    assert stamps == [k * PERIOD_NS for k in range(1, 201)]      # none skipped, none doubled
+
+
+@pytest.mark.hydro_rig(node_params={'lockstep.steps_per_call': 5})
+def test_step_service_advances_steps_per_call_ticks(hydro_rig_process, controller):
+    controller.answer = False
+    spin_until(controller, lambda: controller.step_client.service_is_ready()
+               and all(s.get_publisher_count() > 0 for s in controller.subscriptions
+                       if s.topic_name == '/sensors/p_prv'), 'the step service')
+    for call in (1, 2):
+        future = controller.step_client.call_async(Trigger.Request())
+        spin_until(controller, future.done, f'step call {call}')
+        response = future.result()
+        assert response.success, response.message
+        assert re.search(rf'tick {5 * call}\b', response.message)
+        assert f't={0.005 * call:.6f} s' in response.message
+    spin_until(controller, lambda: len(controller.samples) == 10, '10 samples')
+    assert [s for s, _ in controller.samples] == [k * PERIOD_NS for k in range(1, 11)]
+
+
+@pytest.mark.hydro_rig(lockstep=False)
+def test_step_service_refuses_on_the_wall_clock(hydro_rig_process, controller):
+    spin_until(controller, controller.step_client.service_is_ready, 'the step service')
+    future = controller.step_client.call_async(Trigger.Request())
+    spin_until(controller, future.done, 'the step answer')
+    assert not future.result().success
+    assert 'wall clock' in future.result().message
+
+
+@pytest.mark.hydro_rig(wait_for=['prv/command'], node_params={'lockstep.timeout': 0.1})
+def test_timeout_guard_advances_and_reports(hydro_rig_process, controller):
+    controller.answer = False
+    matched(controller)
+    start = time.monotonic()
+    spin_until(controller, lambda: len(controller.samples) >= 5, '5 ticks by the guard')
+    elapsed = time.monotonic() - start
+    assert elapsed >= 5 * 0.1 * 0.9          # each waited at least the timeout
+
+    def warned():
+        for array in controller.diagnostics:
+            for status in array.status:
+                values = {kv.key: kv.value for kv in status.values}
+                if status.level == DiagnosticStatus.WARN and int(
+                        values.get('lockstep_timeouts_total', 0)) >= 1:
+                    return True
+        return False
+    spin_until(controller, warned, 'a WARN /diagnostics with lockstep timeouts')
+    hydro_rig_process.stop()
+    logged = hydro_rig_process.stderr().count('lockstep timeout')
+    total = time.monotonic() - start
+    assert 1 <= logged <= total + 1           # at most once a second
+
+
+@pytest.mark.hydro_rig(wait_for=['prv/command'], seed=9, scenario='paper')
+def test_two_runs_over_dds_are_bit_identical(hydro_rig_process, controller, ros_domain_id,
+                                             tmp_path):
+    from hydro_rig_sim.testing.process import RigProcess
+
+    runs = []
+    for run in range(2):
+        rig = hydro_rig_process if run == 0 else RigProcess(
+            ros_domain_id, tmp_path / 'second', scenario='paper', seed=9,
+            wait_for=['prv/command'])
+        if run:
+            rig.start()
+        controller.samples.clear()
+        matched(controller)
+        controller.pub.publish(Float64(data=9e5))
+        spin_until(controller, lambda: len(controller.samples) >= 300, '300 samples')
+        runs.append(controller.samples[:300])
+        rig.stop()
+        rig.check()
+        spin_until(controller, lambda: controller.pub.get_subscription_count() == 0,
+                   'the first rig to leave the graph')
+    assert runs[0] == runs[1]
