@@ -21,6 +21,7 @@ from typing import Any, Dict, Iterable, List, Optional
 import numpy as np
 from rclpy.executors import SingleThreadedExecutor, TimeoutException
 from rclpy.parameter import Parameter
+from std_msgs.msg import Empty
 
 from hydro_rig_sim.constants import SENSOR_NAMES
 from hydro_rig_sim.lockstep import check_wait_for
@@ -32,8 +33,24 @@ TRACE_COLUMNS = ('t', 'x', 'v', 'p_a', 'p_b', 'q_a', 'q_b', 'p_prv', 'u_bdcv')
 TRUTH_KEYS = ('x', 'v', 'p_a', 'p_b', 'p_prv', 'q_a', 'q_b', 'contact')
 #: Default wall-clock limit of every wait [s].
 DEFAULT_TIMEOUT = 10.0
+#: Hidden topic (leading underscore) of the harness' drain sentinel (EventsExecutor).
+SENTINEL_TOPIC = '_hydro_rig_harness_sentinel'
 #: Slice of one executor wait while a condition is pending [s].
 _WAIT_SLICE = 0.05
+
+
+def _make_executor(context, kind: str):
+    """Return the harness' executor: 'events' (rclpy's EventsExecutor) or 'single'."""
+    if kind == 'events':
+        try:
+            from rclpy.experimental import EventsExecutor
+        except ImportError:   # an rclpy without it: the classic executor
+            kind = 'single'
+        else:
+            return EventsExecutor(context=context)
+    if kind != 'single':
+        raise ValueError(f"executor: 'events' or 'single' (got {kind!r})")
+    return SingleThreadedExecutor(context=context)
 
 
 class HarnessTimeout(AssertionError):
@@ -82,7 +99,8 @@ class RigHarness:
     def __init__(self, context, scenario: Optional[str] = None, params: Optional[Dict] = None,
                  sensors: Optional[Dict] = None, seed: int = 0, sample_rate_hz: float = 1000.0,
                  namespace: str = '/', ground_truth: bool = True,
-                 timeout: float = DEFAULT_TIMEOUT, node_params: Optional[Dict] = None):
+                 timeout: float = DEFAULT_TIMEOUT, node_params: Optional[Dict] = None,
+                 executor: str = 'events'):
         """Create the rig node on ``context`` (a ``hydro_rig`` marker's arguments)."""
         if not timeout > 0:
             raise ValueError(f'timeout: must be > 0 s (got {timeout})')
@@ -93,8 +111,16 @@ class RigHarness:
         self._rig = RigNodeAdapter(
             context, namespace, [_as_parameter(n, v) for n, v in overrides.items()])
         self.node = self._rig.node
-        self.executor = SingleThreadedExecutor(context=context)
+        self.executor = _make_executor(context, executor)
         self.executor.add_node(self.node)
+        self._events = not isinstance(self.executor, SingleThreadedExecutor)
+        self._drained = False
+        self._sentinel = None
+        if self._events:   # a hidden topic: its message is delivered after the tick's samples
+            self._sentinel = self.node.create_publisher(Empty, SENTINEL_TOPIC, 10)
+            self.node.create_subscription(Empty, SENTINEL_TOPIC, self._on_sentinel, 10)
+            self.spin_until(lambda: self._sentinel.get_subscription_count() > 0,
+                            'the harness sentinel subscription to match')
         self._user_nodes: List[Any] = []
         self._rows: List[tuple] = []
         self._truth: Optional[Dict[str, float]] = None
@@ -180,9 +206,17 @@ class RigHarness:
             # argument would rebuild it and wait again).
             self.executor.spin_once(timeout_sec=_WAIT_SLICE)
 
+    def _on_sentinel(self, _msg) -> None:
+        self._drained = True
+
     def _drain(self) -> None:
         """Run every callback that is ready now (exceptions propagate)."""
         executor = self.executor
+        if self._events:   # events run in arrival order: the sentinel comes after them
+            self._drained = False
+            self._sentinel.publish(Empty())
+            self.spin_until(lambda: self._drained, 'the executor to run the ready callbacks')
+            return
         while True:
             try:
                 handler, _, _ = executor.wait_for_ready_callbacks(timeout_sec=0.0)
