@@ -1,4 +1,5 @@
-"""Lockstep speed: ticks per wall second with a Python controller answering every sample.
+"""
+Lockstep speed: ticks per wall second with a Python controller answering every sample.
 
 * in-process: RigHarness (what the ``hydro_rig`` fixture gives), the controller node in the
   same executor; also where the time per tick goes (rig tick = emulator + publishing, the

@@ -1,4 +1,5 @@
-"""Example user node: estimate the piston position from the two flow meters.
+"""
+Example user node: estimate the piston position from the two flow meters.
 
 With incompressible oil, chamber A gains volume at Q_A and chamber B loses it at Q_B, so
 ``dx/dt = -Q_A / B_A = -Q_B / B_B`` (the paper's signs: Q_A into A, Q_B out of B; chamber A

@@ -1,4 +1,5 @@
-"""Example user node: a discrete PI controller holding P_PRV at a setpoint.
+"""
+Example user node: a discrete PI controller holding P_PRV at a setpoint.
 
 Reads ``sensors/p_prv`` (sensor_msgs/FluidPressure, absolute Pa) and publishes one
 ``prv/command`` (std_msgs/Float64, Pa gauge) per sample, so the rig in lockstep can wait for

@@ -1,4 +1,5 @@
-"""The flow observer example against the rig playing the paper scenario (ground truth scores it).
+"""
+The flow observer example against the rig playing the paper scenario (ground truth scores it).
 
 Error budget of x_hat - x over the stroke (before the impact at 0.92 s), each term derived
 from the model and sensor equations with the README's parameter tables:

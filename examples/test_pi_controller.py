@@ -1,4 +1,5 @@
-"""The PI example against the rig, in lockstep, with the plugin's fixtures only.
+"""
+The PI example against the rig, in lockstep, with the plugin's fixtures only.
 
 The expected response is derived from the equations, not from the code: the PRV outlet is
 a first-order lag (tau_prv) of the setpoint held over each tick (exact discretisation

@@ -1,4 +1,5 @@
-"""Lockstep barrier: when the rig may compute its next tick (no ROS here).
+"""
+Lockstep barrier: when the rig may compute its next tick (no ROS here).
 
 The protocol (issue 7; as PX4 SITL lockstep and CARLA synchronous mode do it): with a
 non-empty ``wait_for`` list of command topics, the rig publishes nothing until a first
@@ -68,7 +69,8 @@ class LockstepBarrier:
         return tuple(t for t in self.topics if t not in self._seen)
 
     def published(self, timed_out: bool = False) -> None:
-        """Start the window of the next tick (call right after publishing a tick).
+        """
+        Start the window of the next tick (call right after publishing a tick).
 
         ``timed_out``: the tick was published because the wall-clock guard expired.
         """

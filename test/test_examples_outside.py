@@ -1,4 +1,5 @@
-"""Issue 7's "done when": a user's test file outside the repository, fixtures only.
+"""
+Issue 7's "done when": a user's test file outside the repository, fixtures only.
 
 The file below is what a user would write: a PI controller node of their own, the
 ``hydro_rig`` marker and fixtures (found through the ``pytest11`` entry point of the installed
@@ -15,7 +16,7 @@ import textwrap
 
 import numpy as np
 
-USER_TEST = '''
+USER_TEST = """
     import os
 
     import numpy as np
@@ -58,7 +59,7 @@ USER_TEST = '''
         settled = trace['p_prv'][1000:]
         assert abs(np.mean(settled) - 8e5) < 2e4
         np.save(os.environ['TRACE_OUT'], np.column_stack([trace[k] for k in trace]))
-'''
+"""
 
 
 def _run(directory: Path, out: Path) -> subprocess.CompletedProcess:

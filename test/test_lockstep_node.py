@@ -1,5 +1,8 @@
-"""hydro_rig_node in lockstep over real DDS: a child process (hydro_rig_process), the
-controller and probes in this process on the test's own domain (ros_context).
+"""
+hydro_rig_node in lockstep over real DDS (child process), controller and probes here.
+
+The node runs in a child process (hydro_rig_process); the controller and the probes in this
+process on the test's own domain (ros_context).
 
 Waits are spin-until-condition with wall-clock limits; "nothing arrives" is checked by
 spinning the executor for a fixed window while counting (an absence cannot be awaited).

@@ -7,17 +7,16 @@ import subprocess
 import sys
 import textwrap
 
+from hydro_rig_sim.lockstep import check_wait_for, LOCKSTEP_TOPICS, LockstepBarrier
+from hydro_rig_sim.simulation import CSV_COLUMNS
+from hydro_rig_sim.testing.harness import HarnessTimeout, RigHarness
+from hydro_rig_sim.testing.isolated_dds import allocate_domain_id
 from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
 from rclpy.node import Node
 from sensor_msgs.msg import FluidPressure
 from std_msgs.msg import Float64
-
-from hydro_rig_sim.lockstep import check_wait_for, LOCKSTEP_TOPICS, LockstepBarrier
-from hydro_rig_sim.simulation import CSV_COLUMNS
-from hydro_rig_sim.testing.harness import HarnessTimeout, RigHarness
-from hydro_rig_sim.testing.isolated_dds import allocate_domain_id
 
 TAU_PRV = 0.02      # s, default PRV lag
 
@@ -178,22 +177,24 @@ def _run_pytest(tmp_path, source):
 
 
 def test_leaked_thread_fails_the_test(tmp_path):
-    result = _run_pytest(tmp_path, '''
+    source = """
         import threading
         stop = threading.Event()
         def test_leaks(ros_context):
             threading.Thread(target=stop.wait, args=(30,), name='forgotten', daemon=True).start()
-    ''')
+    """
+    result = _run_pytest(tmp_path, source)
     assert result.returncode == 1, result.stdout
     assert 'leaked thread(s) forgotten' in result.stdout
 
 
 def test_unknown_marker_argument_is_a_usage_error(tmp_path):
-    result = _run_pytest(tmp_path, '''
+    source = """
         import pytest
         @pytest.mark.hydro_rig(sead=3)
         def test_typo(hydro_rig):
             pass
-    ''')
+    """
+    result = _run_pytest(tmp_path, source)
     assert result.returncode != 0
     assert 'unknown argument(s) sead' in result.stdout + result.stderr

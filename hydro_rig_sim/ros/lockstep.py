@@ -24,12 +24,11 @@ from __future__ import annotations
 import time
 from typing import Optional, Tuple
 
+from hydro_rig_sim.lockstep import LockstepBarrier
 from rclpy.clock import Clock, ClockType
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_srvs.srv import Trigger
-
-from hydro_rig_sim.lockstep import LockstepBarrier
 
 from .messages import stamp_from_ns
 
@@ -84,9 +83,14 @@ class LockstepDriver:
 
     def tick(self, timed_out: bool = False):
         """Compute and publish the next tick now; return its TickSample (None if diverged)."""
-        if self._ticker.k == 0:
-            self._publish_clock_zero()
-        self._ticker.step(1)
+        try:
+            if self._ticker.k == 0:
+                self._publish_clock_zero()
+            self._ticker.step(1)
+        except Exception:  # noqa: B902 - publishing fails once SIGINT shut the context down
+            if self._node.context.ok():
+                raise
+            return None
         self.barrier.published(timed_out)
         self._waiting_since_ns = time.monotonic_ns()
         return self._ticker.last_sample

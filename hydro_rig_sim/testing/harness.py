@@ -1,4 +1,5 @@
-"""RigHarness: the rig node in lockstep, in-process, and the user's nodes in one executor.
+"""
+RigHarness: the rig node in lockstep, in-process, and the user's nodes in one executor.
 
 A test builds one (the ``hydro_rig`` fixture does), adds the nodes under test with
 ``add_node(node, wait_for=(...))`` and advances simulated time with ``step``/``run_for``.
@@ -18,14 +19,13 @@ from __future__ import annotations
 import time
 from typing import Any, Dict, Iterable, List, Optional
 
+from hydro_rig_sim.constants import SENSOR_NAMES
+from hydro_rig_sim.lockstep import check_wait_for
+from hydro_rig_sim.testing.rig_node import RigNodeAdapter
 import numpy as np
 from rclpy.executors import SingleThreadedExecutor, TimeoutException
 from rclpy.parameter import Parameter
 from std_msgs.msg import Empty
-
-from hydro_rig_sim.constants import SENSOR_NAMES
-from hydro_rig_sim.lockstep import check_wait_for
-from hydro_rig_sim.testing.rig_node import RigNodeAdapter
 
 #: The CSV's column names (hydro_rig simulate --csv), the keys of ``trace()``.
 TRACE_COLUMNS = ('t', 'x', 'v', 'p_a', 'p_b', 'q_a', 'q_b', 'p_prv', 'u_bdcv')
@@ -61,7 +61,8 @@ def rig_parameter_overrides(scenario: Optional[str] = None, params: Optional[Dic
                             sensors: Optional[Dict] = None, seed: int = 0,
                             sample_rate_hz: float = 1000.0, ground_truth: bool = True,
                             node_params: Optional[Dict] = None) -> Dict[str, Any]:
-    """Map the ``hydro_rig`` marker's arguments to the rig node's ROS parameters.
+    """
+    Map the ``hydro_rig`` marker's arguments to the rig node's ROS parameters.
 
     ``params``: RigParameters names as ``hydro_rig params`` prints them (``plant.<name>``);
     ``sensors``: ``{sensor: {field: value}}`` (``sensors.<sensor>.<field>``);
@@ -75,7 +76,8 @@ def rig_parameter_overrides(scenario: Optional[str] = None, params: Optional[Dic
         values[f'plant.{name}'] = value
     for sensor, fields in (sensors or {}).items():
         if sensor not in SENSOR_NAMES:
-            raise ValueError(f'sensors: unknown sensor {sensor!r} (known: {", ".join(SENSOR_NAMES)})')
+            raise ValueError(
+                f'sensors: unknown sensor {sensor!r} (known: {", ".join(SENSOR_NAMES)})')
         if not isinstance(fields, dict):
             raise ValueError(f'sensors.{sensor}: must be a dict {{field: value}}')
         for field, value in fields.items():
@@ -85,8 +87,9 @@ def rig_parameter_overrides(scenario: Optional[str] = None, params: Optional[Dic
 
 
 def _as_parameter(name: str, value: Any) -> Parameter:
-    if isinstance(value, int) and not isinstance(value, bool) and not name.startswith(
-            ('seed', 'realtime_priority', 'lockstep.steps_per_call')) and '.decimation' not in name:
+    integer = name.startswith(('seed', 'realtime_priority', 'lockstep.steps_per_call'))
+    if (isinstance(value, int) and not isinstance(value, bool) and not integer
+            and '.decimation' not in name):
         value = float(value)   # `m=20` for a double parameter
     if isinstance(value, tuple):
         value = list(value)
@@ -128,7 +131,8 @@ class RigHarness:
 
     # ------------------------------------------------------------------ nodes
     def add_node(self, node, wait_for: Iterable[str] = ()) -> None:
-        """Spin ``node`` in the harness' executor; the rig waits for its ``wait_for`` topics.
+        """
+        Spin ``node`` in the harness' executor; the rig waits for its ``wait_for`` topics.
 
         ``wait_for``: the command topics (``prv/command``, ``bdcv/command``, relative to the
         rig's namespace) that ``node`` publishes once per sample.  Returns once the node's
@@ -145,11 +149,12 @@ class RigHarness:
     # ------------------------------------------------------------------- time
     @property
     def t(self) -> float:
-        """Simulation time of the latest published tick [s] (k*T, counts on across resets)."""
+        """Return the simulation time of the last published tick [s] (k*T, on across resets)."""
         return self._rig.tick_count * self._rig.period_ns * 1e-9
 
     def step(self, n: int = 1) -> None:
-        """Advance ``n`` ticks, each once the barrier holds; return after the answers to the last.
+        """
+        Advance ``n`` ticks, each once the barrier holds; return after the answers to the last.
 
         Before tick k+1 the executor runs the user's callbacks until every waited-for topic
         has delivered a message since tick k (for tick 1: a first message, as the node over
@@ -230,7 +235,7 @@ class RigHarness:
     # ------------------------------------------------------------------ state
     @property
     def truth(self) -> Dict[str, float]:
-        """Latest ground truth (x, v, p_a, p_b, p_prv [Pa gauge], q_a, q_b, contact)."""
+        """Return the latest ground truth: x, v, p_a, p_b, p_prv [Pa gauge], q_a, q_b, contact."""
         if self._truth is None:
             return self._rig.initial_truth()
         return dict(self._truth)
@@ -256,7 +261,8 @@ class RigHarness:
         self._truth = None
 
     def set_parameters(self, **values) -> None:
-        """Set rig parameters at run time: plant names (``tau_prv=0.03``) or node names.
+        """
+        Set rig parameters at run time: plant names (``tau_prv=0.03``) or node names.
 
         Sensor fields as ``sensors__p_a__bias=1e3`` (``__`` stands for ``.``).  A refused
         value raises ValueError with the node's reason.

@@ -1,4 +1,5 @@
-"""Pytest plugin ``hydro_rig``: test your own ROS 2 nodes against the emulated rig.
+"""
+Pytest plugin ``hydro_rig``: test your own ROS 2 nodes against the emulated rig.
 
 Registered through the ``pytest11`` entry point ``hydro_rig_sim`` (setup.py), so installing
 the package is enough; no conftest needed.  Fixtures:
@@ -20,10 +21,9 @@ from __future__ import annotations
 import os
 import threading
 
-import pytest
-
 from hydro_rig_sim.testing.isolated_dds import (allocate_domain_id, DISCOVERY_RANGE,
                                                 DISCOVERY_RANGE_VAR)
+import pytest
 
 MARKER = 'hydro_rig'
 #: The marker's keyword arguments and their defaults.

@@ -1,4 +1,5 @@
-"""RigProcess: ``hydro_rig_node`` in a child process on a given ROS domain (no launch).
+"""
+RigProcess: ``hydro_rig_node`` in a child process on a given ROS domain (no launch).
 
 Used by the ``hydro_rig_process`` fixture for end-to-end tests over real DDS.  The node gets
 its parameters from a ROS 2 parameter file written to the test's tmp_path; stdout and stderr
@@ -16,12 +17,11 @@ import sys
 import time
 from typing import Dict, Iterable, Optional
 
-import yaml
-
+from hydro_rig_sim.lockstep import check_wait_for
 from hydro_rig_sim.testing.harness import rig_parameter_overrides
 from hydro_rig_sim.testing.isolated_dds import (DISCOVERY_RANGE, DISCOVERY_RANGE_VAR,
                                                 DOMAIN_ID_VAR)
-from hydro_rig_sim.lockstep import check_wait_for
+import yaml
 
 #: Log line the node prints once it is ready (its publishers and subscriptions exist).
 READY_TEXT = 'rig emulator ready'

@@ -1,4 +1,5 @@
-"""The node-specific layer of RigHarness: what the harness needs from the rig node.
+"""
+The node-specific layer of RigHarness: what the harness needs from the rig node.
 
 Everything the harness does to the rig goes through :class:`RigNodeAdapter`, so the harness
 itself knows nothing of the node's internals: create it in lockstep, tick once, the barrier,
@@ -54,7 +55,7 @@ class RigNodeAdapter:
         return list(self.node.list_parameters([], 0).names)
 
     def unmatched(self, user_node) -> List[str]:
-        """What of ``user_node``'s rig topics is not matched yet (empty when discovery is done)."""
+        """List ``user_node``'s rig topics not matched yet (empty when discovery is done)."""
         rig = self.node
         rig_subs = {s.topic_name: s for s in rig.subscriptions}
         rig_pubs = {p.topic_name: p for p in rig.publishers}
