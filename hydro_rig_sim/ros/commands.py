@@ -20,7 +20,6 @@ from .topics import COMMAND_TOPICS
 LOG_PERIOD_NS = 1_000_000_000
 
 
-
 class CommandInput:
     """Apply one input's commands to the emulator; count and report refusals."""
 

@@ -76,6 +76,13 @@ class LockstepDriver:
         self._timers.append(self._node.create_timer(
             DIAGNOSTICS_TIMER_S, self._housekeeping, clock=steady))
 
+    def wrap(self, command_input):
+        """Return the subscription callback: apply the command, then record its arrival."""
+        def callback(msg):
+            command_input(msg)
+            self.arrived(command_input.topic)
+        return callback
+
     def arrived(self, topic: str) -> None:
         """Record a command on ``topic`` (after it was applied); tick if the barrier holds."""
         if self.barrier.arrived(topic) and self._auto and self.barrier.topics:

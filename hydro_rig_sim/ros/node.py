@@ -146,7 +146,7 @@ class HydroRigNode(Node):
         self._inputs = command_inputs(self._emu, self.lock, self.get_logger().warning)
         self._subs = [
             self.create_subscription(
-                Float64, cmd.topic, self._command_callback(cmd),
+                Float64, cmd.topic, self._lockstep.wrap(cmd),
                 RELIABLE_COMMANDS if cfg.lockstep else qos_profile(TOPICS_BY_NAME[cmd.topic].qos),
                 qos_overriding_options=QoSOverridingOptions.with_default_policies())
             for cmd in self._inputs.values()]
@@ -168,14 +168,6 @@ class HydroRigNode(Node):
         return self.create_publisher(
             msg_class(spec.type), spec.name, qos_profile(spec.qos), event_callbacks=events,
             qos_overriding_options=QoSOverridingOptions.with_default_policies())
-
-    def _command_callback(self, cmd):
-        lockstep = self._lockstep
-
-        def callback(msg):
-            cmd(msg)
-            lockstep.arrived(cmd.topic)
-        return callback
 
     def _with_ground_truth(self, pubs: Dict[str, object]) -> Dict[str, object]:
         """Return a new publisher map including every ground-truth publisher."""
