@@ -146,10 +146,12 @@ def test_timeout_guard_advances_and_reports(hydro_rig_process, controller):
                     return True
         return False
     spin_until(controller, warned, 'a WARN /diagnostics with lockstep timeouts')
+    spin_until(controller, lambda: len(controller.samples) >= 25, '25 ticks by the guard')
     hydro_rig_process.stop()
-    logged = hydro_rig_process.stderr().count('lockstep timeout')
-    total = time.monotonic() - start
-    assert 1 <= logged <= total + 1           # at most once a second
+    times = [float(m.group(1)) for m in re.finditer(
+        r'\[WARN\] \[(\d+\.\d+)\] \[[^]]*\]: lockstep timeout', hydro_rig_process.stderr())]
+    assert len(times) >= 2                    # 25 timeouts in >= 2.5 s: logged more than once
+    assert all(b - a >= 0.95 for a, b in zip(times, times[1:]))   # at most once a second
 
 
 @pytest.mark.hydro_rig(wait_for=['prv/command'], seed=9, scenario='paper')

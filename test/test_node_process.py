@@ -5,6 +5,7 @@ private ROS_DOMAIN_ID).  Waits are conditions with timeouts, never fixed sleeps.
 """
 from __future__ import annotations
 
+import math
 import os
 import shutil
 import signal
@@ -17,7 +18,11 @@ from pathlib import Path
 import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import Parameter, ParameterValue
+from rcl_interfaces.srv import SetParameters, SetParametersAtomically
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter as RclpyParameter
+from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import FluidPressure
 from std_msgs.msg import Float64
@@ -102,14 +107,39 @@ def controller():
     (["-p", "plant.lambda_A:=abc"], "plant.lambda_A"),
     (["-p", "scenario:=no_such_scenario"], "scenario"),
     (["-p", "plant.masss:=3.0"], "plant.masss"),
+    (["-p", "qos_overrides./sensors/p_a.publisher.depth:=-1"],
+     "qos_overrides./sensors/p_a.publisher.depth"),
+    (["-p", "qos_overrides./sensors/p_a.publisher.reliability:=bogus"],
+     "qos_overrides./sensors/p_a.publisher.reliability"),
+    (["-p", "plant.m:=1e-300"], "plant.m:"),
+    (["-p", "status_period:=1e-9"], "status_period"),
 ])
-def test_bad_start_up_parameter_exits_non_zero_with_one_line(args, name):
+def test_bad_start_up_parameter_exits_2_with_one_line(args, name):
     proc = subprocess.run(_node_cmd() + ["--ros-args"] + args, capture_output=True, text=True,
                           timeout=120)
-    assert proc.returncode != 0
+    assert proc.returncode == 2
     lines = [line for line in (proc.stdout + proc.stderr).splitlines() if line.strip()]
     assert len(lines) == 1, lines
     assert "Traceback" not in lines[0] and name in lines[0] and "error" in lines[0]
+
+
+@pytest.mark.parametrize("name", ["smaple_rate_hz", "publsh_ground_truth", "scenaro"])
+def test_misspelt_name_in_a_parameter_file_exits_2_naming_it(tmp_path, name):
+    path = tmp_path / "params.yaml"
+    path.write_text(f"/**:\n  ros__parameters:\n    {name}: 1.0\n")
+    proc = subprocess.run(_node_cmd() + ["--ros-args", "--params-file", str(path)],
+                          capture_output=True, text=True, timeout=120)
+    lines = [line for line in (proc.stdout + proc.stderr).splitlines() if line.strip()]
+    assert proc.returncode == 2 and len(lines) == 1, lines
+    assert f"{name}: unknown parameter" in lines[0]
+
+
+def test_stray_non_ros_argument_exits_2_naming_it():
+    proc = subprocess.run(_node_cmd() + ["--sample-rate", "500", "--ros-args", "-p", "seed:=1"],
+                          capture_output=True, text=True, timeout=120)
+    lines = [line for line in (proc.stdout + proc.stderr).splitlines() if line.strip()]
+    assert proc.returncode == 2 and len(lines) == 1, lines
+    assert "--sample-rate" in lines[0] and "Traceback" not in lines[0]
 
 
 # ------------------------------------------------------------------ lab controller
@@ -142,6 +172,94 @@ def test_lab_controller_over_dds(controller, tmp_path):
         code = rig.stop(signal.SIGINT)
     assert code == 0, rig.text()
     assert "Traceback" not in rig.text()
+
+
+def _call(c, client, request, rig):
+    c.spin_until(client.service_is_ready, 60.0, f"service {client.srv_name}", rig)
+    future = client.call_async(request)
+    c.spin_until(future.done, 20.0, f"a response from {client.srv_name}", rig)
+    return future.result()
+
+
+def test_invalid_parameter_type_code_is_refused_and_the_node_keeps_ticking(controller, tmp_path):
+    """A raw SetParameters with type code 99 (known or unknown name) used to end the node."""
+    rig = Rig(_node_cmd() + ["--ros-args", "-p", "publish_ground_truth:=false"],
+              tmp_path / "node.log")
+    c = controller
+    try:
+        box = []
+        c.node.create_subscription(FluidPressure, "sensors/p_a", box.append, RELIABLE)
+        c.spin_until(lambda: len(box) >= 5, 90.0, "samples", rig)
+        bad = [Parameter(name=name, value=ParameterValue(type=99))
+               for name in ("no_such_parameter", "plant.tau_prv")]
+        client = c.node.create_client(SetParameters, "/hydro_rig/set_parameters")
+        response = _call(c, client, SetParameters.Request(parameters=bad), rig)
+        assert [r.successful for r in response.results] == [False, False]
+        assert all("type" in r.reason for r in response.results)
+        atomic = c.node.create_client(SetParametersAtomically,
+                                      "/hydro_rig/set_parameters_atomically")
+        result = _call(c, atomic, SetParametersAtomically.Request(parameters=bad), rig).result
+        assert not result.successful and "99" in result.reason
+        # a valid value in the same request as a bad one is still applied
+        good = Parameter(name="status_period", value=ParameterValue(type=3, double_value=0.5))
+        response = _call(c, client, SetParameters.Request(parameters=[bad[0], good]), rig)
+        assert [r.successful for r in response.results] == [False, True]
+        n = len(box)
+        c.spin_until(lambda: len(box) >= n + 200, 30.0, "200 more samples", rig)
+    finally:
+        code = rig.stop(signal.SIGINT)
+    assert code == 0 and "Traceback" not in rig.text(), rig.text()
+
+
+def test_sigint_after_parameter_abuse_ends_the_node_promptly(controller, tmp_path):
+    """Extreme, wrong-typed and invalid-type-code values live, then SIGINT: a clean, prompt exit.
+
+    The 20 s bound is a hang guard, not a speed figure (the node needs well under 2 s).
+    """
+    rig = Rig(_node_cmd() + ["--ros-args", "-p", "scenario:=paper"], tmp_path / "node.log")
+    c = controller
+    try:
+        client = AsyncParameterClient(c.node, "hydro_rig")
+        c.spin_until(client.services_are_ready, 90.0, "parameter services", rig)
+        names = ["plant.tau_prv", "plant.p_prv_max", "plant.spool_closed", "status_period",
+                 "ambient_pressure", "sensors.p_a.quantization", "sensors.q_b.noise_sigma",
+                 "sensors.p_b.decimation", "publish_ground_truth"]
+        values = [5e-324, 1e308, math.inf, -math.inf, math.nan, -1.0, 0.0, 2 ** 62, "x"]
+        for name in names:
+            for value in values:
+                future = client.set_parameters([RclpyParameter(name, value=value)])
+                c.spin_until(future.done, 20.0, f"the answer to {name}={value!r}", rig)
+        raw = c.node.create_client(SetParameters, "/hydro_rig/set_parameters")
+        _call(c, raw, SetParameters.Request(parameters=[
+            Parameter(name="plant.tau_prv", value=ParameterValue(type=99))]), rig)
+        assert rig.proc.poll() is None
+    finally:
+        start = time.monotonic()
+        code = rig.stop(signal.SIGINT, timeout=20.0)
+        took = time.monotonic() - start
+    assert code == 0 and "Traceback" not in rig.text(), rig.text()
+    print(f"exit {took:.2f} s after SIGINT")
+
+
+def test_lifecycle_option_runs_a_managed_node(controller, tmp_path):
+    from lifecycle_msgs.msg import Transition
+    from lifecycle_msgs.srv import ChangeState
+
+    rig = Rig(_node_cmd() + ["--lifecycle", "--ros-args", "-p", "publish_ground_truth:=false"],
+              tmp_path / "node.log")
+    c = controller
+    try:
+        box = []
+        c.node.create_subscription(FluidPressure, "sensors/p_a", box.append, RELIABLE)
+        change = c.node.create_client(ChangeState, "/hydro_rig/change_state")
+        for tid in (Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_ACTIVATE):
+            assert not box                                  # nothing before activation
+            response = _call(c, change, ChangeState.Request(transition=Transition(id=tid)), rig)
+            assert response.success, rig.text()
+        c.spin_until(lambda: len(box) >= 20, 60.0, "samples once active", rig)
+    finally:
+        code = rig.stop(signal.SIGINT)
+    assert code == 0 and "Traceback" not in rig.text(), rig.text()
 
 
 def test_sigterm_is_a_clean_exit(controller, tmp_path):

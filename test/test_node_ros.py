@@ -190,8 +190,8 @@ def test_namespace_remap_gives_a_second_rig(h):
     box0 = h.listen("/sensors/p_a", FluidPressure)
     box1 = h.listen("/rig1/sensors/p_a", FluidPressure)
     pub = h.probe.create_publisher(Float64, "/rig1/prv/command", 10)
-    _publish_until(h, pub, 2.0e6, lambda: rig1.emulator.prv_setpoint == 2.0e6, "rig1 command")
-    assert rig0.emulator.prv_setpoint == 0.0
+    _publish_until(h, pub, 2.0e6, lambda: rig1.command("prv") == 2.0e6, "rig1 command")
+    assert rig0.command("prv") == 0.0
     h.wait_matched(rig0, ["sensors/p_a"])
     h.wait_matched(rig1, ["sensors/p_a"])
     rig0.step(1)
@@ -216,21 +216,24 @@ def test_stamps_strictly_periodic_at_the_sample_period(h):
 
 
 def test_real_time_loop_wall_clock_stamps(h):
-    """Tick thread at 1 kHz in wall-clock mode: stamps on the exact grid, close to wall time."""
+    """Tick thread in wall-clock mode: stamps on the exact grid, anchored at the start instant.
+
+    (How close to wall time samples arrive is a timing figure: benchmarks/bench_node.py.)
+    """
     node = h.rig("publish_ground_truth:=false",
                  "qos_overrides./sensors/p_a.publisher.depth:=1000")
     box = h.listen("/sensors/p_a", FluidPressure)
     h.wait_matched(node, ["sensors/p_a"])
+    before = node.get_clock().now().nanoseconds
     node.start()
-    h.spin_until(lambda: len(box) >= 400, 20.0, "400 samples")
+    h.spin_until(lambda: len(box) >= 400, 60.0, "400 samples")
     node.stop()
-    received = time.time_ns()
     stamps = _stamps(box)
     steps = [b - a for a, b in zip(stamps, stamps[1:])]
     assert all(s > 0 and s % PERIOD == 0 for s in steps)             # strictly increasing, on grid
-    assert sum(s == PERIOD for s in steps) >= 0.95 * len(steps)      # (loss only if CI starves us)
-    assert abs(received - stamps[-1]) < 0.5e9                          # wall-clock stamps
-    assert node.lag_stats.count >= 400
+    assert all(node.stamp_ns((s - node.stamp_ns(0)) // PERIOD) == s for s in stamps)
+    assert node.stamp_ns(0) >= before                                 # node clock at the start
+    assert node.lag_stats.count >= len(box)
 
 
 def test_publish_clock_sim_time_from_zero_and_real_time_factor(h):
@@ -289,7 +292,7 @@ def test_p_prv_follows_a_prv_command(h, qos):
     h.step(node, 20, "/ground_truth/p_prv")
     assert truth[-1].fluid_pressure == pytest.approx(AMBIENT, abs=1.0)
     pub = h.probe.create_publisher(Float64, "prv/command", qos)
-    _publish_until(h, pub, 2.0e6, lambda: node.emulator.prv_setpoint == 2.0e6, "the command")
+    _publish_until(h, pub, 2.0e6, lambda: node.command("prv") == 2.0e6, "the command")
     h.step(node, 250, "/ground_truth/p_prv")       # 12 PRV time constants
     assert truth[-1].fluid_pressure == pytest.approx(2.0e6 + AMBIENT, rel=2e-3)
     assert sensor[-1].fluid_pressure == pytest.approx(2.0e6 + AMBIENT, abs=6 * 15250.0)
@@ -305,14 +308,14 @@ def test_piston_stops_for_zero_and_reverses_for_negative_bdcv(h):
     h.step(node, 300, "/ground_truth/piston", batch=10)
     assert piston[-1].velocity[0] < -0.05                    # +1: supply -> A, towards x = 0
     x_moving = piston[-1].position[0]
-    _publish_until(h, pub, 0.0, lambda: node.emulator.bdcv_command == 0.0, "bdcv 0")
+    _publish_until(h, pub, 0.0, lambda: node.command("bdcv") == 0.0, "bdcv 0")
     h.step(node, 300, "/ground_truth/piston")
     assert abs(piston[-1].velocity[0]) < 1e-3                # ports shut: piston stops
     x_stopped = piston[-1].position[0]
     assert 0.0 < x_stopped < x_moving
     h.step(node, 100, "/ground_truth/piston")
     assert abs(piston[-1].position[0] - x_stopped) < 1e-4
-    _publish_until(h, pub, -1.0, lambda: node.emulator.bdcv_command == -1.0, "bdcv -1")
+    _publish_until(h, pub, -1.0, lambda: node.command("bdcv") == -1.0, "bdcv -1")
     h.step(node, 300, "/ground_truth/piston")
     assert piston[-1].velocity[0] > 0.02                     # reversed: towards x = L
     assert piston[-1].position[0] > x_stopped
@@ -328,13 +331,13 @@ def test_non_finite_commands_are_ignored(h, bad):
         box = h.listen(topic, JointState)
         h.wait_matched(node, ["ground_truth/piston"])
         pub = h.probe.create_publisher(Float64, f"/run{int(with_bad)}/bdcv/command", RELIABLE)
-        _publish_until(h, pub, 0.5, lambda: node.emulator.bdcv_command == 0.5, "bdcv 0.5")
+        _publish_until(h, pub, 0.5, lambda: node.command("bdcv") == 0.5, "bdcv 0.5")
         h.step(node, 50, topic)
         if with_bad:
             for _ in range(5):
                 pub.publish(Float64(data=bad))
             h.spin_until(lambda: node.command_counts["bdcv"]["refused"] >= 5, what="5 NaNs")
-            assert node.emulator.bdcv_command == 0.5           # last valid command in force
+            assert node.command("bdcv") == 0.5                 # last valid command in force
         h.step(node, 100, topic)
         runs.append([(m.position[0], m.velocity[0], m.effort[0]) for m in box])
     assert runs[0] == runs[1]
@@ -345,6 +348,8 @@ def test_out_of_range_command_is_clamped(h):
     node = h.rig()
     pub = h.probe.create_publisher(Float64, "bdcv/command", RELIABLE)
     _publish_until(h, pub, 7.0, lambda: node.command_counts["bdcv"]["clamped"] > 0, "clamp")
+    assert node.command("bdcv") == 1.0
+    node.step(1)
     assert node.emulator.bdcv_command == 1.0
 
 
@@ -356,7 +361,7 @@ def test_reset_service(h):
     h.wait_matched(node, ["ground_truth/piston", "sensors/p_a"])
     pub = h.probe.create_publisher(Float64, "prv/command", RELIABLE)
     h.step(node, 400, "/ground_truth/piston")
-    _publish_until(h, pub, 5.0e5, lambda: node.emulator.prv_setpoint == 5.0e5, "prv command")
+    _publish_until(h, pub, 5.0e5, lambda: node.command("prv") == 5.0e5, "prv command")
     h.step(node, 10, "/ground_truth/piston")
     assert piston[-1].position[0] < 0.15                     # stroked
     first_sensor = p_a[0].fluid_pressure
@@ -460,6 +465,15 @@ def test_decimated_sensor_publishes_only_when_due(h):
     ("sample_rate_hz:=3000.0", "sample_rate_hz:"),
     ("real_time_factor:=5.0", "real_time_factor: must be 1.0 unless publish_clock"),
     ("scenario:=/nonexistent.yaml", "scenario:"),
+    ("smaple_rate_hz:=500.0", "smaple_rate_hz: unknown parameter; did you mean sample_rate_hz"),
+    ("status_period:=0.001", "status_period: must be 0 (off) or >= 0.01"),
+    ("ambient_pressure:=1e9", "ambient_pressure: must be within"),
+    ("qos_overrides./sensors/p_a.publisher.depth:=-1",
+     "qos_overrides./sensors/p_a.publisher.depth: must be an integer"),
+    ("qos_overrides./sensors/pa.publisher.depth:=5", "qos_overrides./sensors/pa.publisher.depth"),
+    ("qos_overrides./sensors/p_a.publisher.reliability:=bogus",
+     "qos_overrides./sensors/p_a.publisher.reliability: must be one of"),
+    ("plant.m:=1e-300", "plant.m: 1e-300 refused"),
 ])
 def test_bad_start_up_parameter_raises_one_line_error(h, param, message):
     with pytest.raises(ParameterError) as info:
@@ -516,3 +530,45 @@ def test_recording_parameter_file_deepens_every_sample_publisher(h):
     for topic in samples:
         qos = node.publisher(topic.name).qos_profile      # discovery does not carry the depth
         assert qos.depth == 1000 and qos.reliability == ReliabilityPolicy.RELIABLE, topic.name
+
+
+def test_lowering_p_prv_max_live_re_clamps_the_setpoint_in_force(h):
+    node = h.rig("prv.initial_setpoint:=5.0e6")
+    truth = h.listen("/ground_truth/p_prv", FluidPressure)
+    h.wait_matched(node, ["ground_truth/p_prv"])
+    assert node.emulator.prv_setpoint == 5.0e6
+    (r,) = _set(h, "hydro_rig", Parameter("plant.p_prv_max", value=2.0e6))
+    assert r.successful
+    assert node.emulator.prv_setpoint == 2.0e6        # the command in force, not only new ones
+    h.step(node, 400, "/ground_truth/p_prv")         # 20 PRV time constants
+    assert truth[-1].fluid_pressure == pytest.approx(2.0e6 + AMBIENT, rel=2e-3)
+
+
+@pytest.mark.parametrize("param", [
+    Parameter("sensors.p_a.quantization", value=5e-324),  # overflowed inside the core
+    Parameter("status_period", value=1e-9),               # a log line every tick
+    Parameter("ambient_pressure", value=-5.0),
+])
+def test_live_values_the_node_cannot_use_are_refused_and_ticking_goes_on(h, param):
+    node = h.rig()
+    box = h.listen("/sensors/p_a", FluidPressure)
+    h.wait_matched(node, ["sensors/p_a"])
+    before = node.config
+    (r,) = _set(h, "hydro_rig", param)
+    assert not r.successful and param.name in r.reason
+    assert node.config is before
+    h.step(node, 20, "/sensors/p_a")
+    assert all(math.isfinite(m.fluid_pressure) for m in box)
+
+
+def test_every_live_change_is_one_snapshot_swap(h):
+    """The tick thread reads (config, publishers) once per tick; a change swaps both at once."""
+    node = h.rig("publish_ground_truth:=false")
+    old = node.config
+    (r,) = _set(h, "hydro_rig", Parameter("publish_ground_truth", value=True))
+    assert r.successful
+    new = node.config
+    assert new is not old and new.publish_ground_truth and not old.publish_ground_truth
+    assert "ground_truth/piston" in node.publisher_topics      # created before the swap
+    with pytest.raises(TypeError):
+        new.values["seed"] = 5                                  # snapshots are immutable

@@ -114,6 +114,7 @@ class LockstepDriver:
         missing = ', '.join(self.barrier.missing())
         self._window_timeouts += 1
         self.tick(timed_out=True)
+        now = time.monotonic_ns()   # the log rate counts from the report, not the check
         text = (f'lockstep timeout: no message on {missing} within '
                 f'{self._timeout_ns / _NS:g} s; advanced to tick {self._ticker.k} with the '
                 f'commands in force')
@@ -149,6 +150,8 @@ class LockstepDriver:
         return response
 
     def destroy(self) -> None:
-        """Cancel the timers (the node destroys its entities)."""
+        """Destroy the timers and the ``step`` service (lifecycle cleanup)."""
         for timer in self._timers:
-            timer.cancel()
+            self._node.destroy_timer(timer)
+        self._timers = []
+        self._node.destroy_service(self._service)

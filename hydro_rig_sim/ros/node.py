@@ -33,7 +33,7 @@ Public API of HydroRigNode (what tests and the lockstep work use)
   diagnostics_snapshot(), publish_diagnostics()
   lockstep_timeouts  hook: None or callable() -> (window, total) lockstep timeouts
   lockstep          the LockstepDriver (lockstep.py): barrier, tick(), step service, guard
-  apply_command(name, value), reset_rig()   as a command message / the reset service
+  apply_command(name, value)   as if a command message arrived (no barrier message)
 
 Timing
 ------
@@ -60,22 +60,21 @@ import time
 from typing import Callable, Dict, Optional, Tuple
 
 from hydro_rig_sim.emulator import RigEmulator
-from hydro_rig_sim.errors import HydroRigError, ParameterError
+from hydro_rig_sim.errors import HydroRigError
 from hydro_rig_sim.model import Contact
-from hydro_rig_sim.scenarios import load_scenario
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.event_handler import PublisherEventCallbacks
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos_overriding_options import QoSOverridingOptions
+from rclpy.serialization import serialize_message
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
 from . import diagnostics as D
 from . import param_binding
 from .commands import command_inputs
-from .config import changed_sensors, NodeConfig
+from .config import changed_sensors, make_emulator, NodeConfig
 from .lockstep import LockstepDriver, RELIABLE_COMMANDS
 from .messages import cdr_matches_rmw
 from .pacing import LagStats, quantile
@@ -91,67 +90,58 @@ DIAGNOSTICS_PERIOD_NS = _NS
 class HydroRigNode(Node):
     """The rig emulator node; ``start()`` runs the real-time tick thread, ``step(n)`` ticks."""
 
-    def __init__(self, node_name: str = NODE_NAME, **kwargs):
-        """Declare the parameters, build the emulator and the ROS interface."""
+    def __init__(self, node_name: str = NODE_NAME, *, configure: bool = True, **kwargs):
+        """Declare the parameters; with ``configure``, build the emulator and the interface."""
         kwargs.update(param_binding.NODE_KWARGS)
         super().__init__(node_name, **kwargs)
         try:
-            self._configure()
+            self.lock = threading.RLock()
+            self.lockstep_timeouts: Optional[Callable[[], Tuple[int, int]]] = None
+            self._on_fatal: Optional[Callable[[BaseException], None]] = None
+            self._live: Tuple[NodeConfig, Dict[str, object]] = (param_binding.declare(self), {})
+            self._emu = None
+            self.add_on_set_parameters_callback(self._on_set_parameters)
+            if configure:
+                self._build()
         except BaseException:
             self.destroy_node()
             raise
 
     # ------------------------------------------------------------ configuration
-    def _configure(self):
-        self.lock = threading.RLock()
-        self.lockstep_timeouts: Optional[Callable[[], Tuple[int, int]]] = None
-        cfg = param_binding.declare(self)
-        self._lockstep_mode = cfg.lockstep
-        scenario = None
-        if cfg.scenario:
-            try:
-                scenario = load_scenario(cfg.scenario)
-            except HydroRigError as exc:
-                raise ParameterError(f'scenario: {one_line(exc)}') from None
-        try:
-            self._emu = RigEmulator(
-                cfg.rig, dict(cfg.sensors), sample_rate_hz=cfg.sample_rate_hz, seed=cfg.seed,
-                scenario=scenario, initial_prv_setpoint=cfg.prv_initial_setpoint,
-                initial_bdcv_command=cfg.bdcv_initial_command)
-        except (HydroRigError, ValueError) as exc:
-            raise ParameterError(one_line(exc)) from None
-        self._scenario_name = scenario.name if scenario else ''
+    def _build(self):
+        """Create the emulator, the publishers, subscriptions, service and the ticker."""
+        cfg = self._live[0]
+        self._emu, self._scenario_name = make_emulator(cfg)
         self._rmw = rclpy.get_rmw_implementation_identifier()
         self._diag_last = (time.monotonic_ns(), 0)
         self._status_last_ns = time.monotonic_ns()
         self._rtf_achieved = math.nan
         # Publishers; (config, publishers) is swapped as one tuple (see _on_set_parameters).
-        pubs = {}
-        for spec in TOPICS:
-            if spec.direction == 'pub' and spec.group in ('sensor', 'diagnostics'):
-                pubs[spec.name] = self._make_publisher(spec.name)
+        pubs = {spec.name: self._make_publisher(spec.name) for spec in TOPICS
+                if spec.direction == 'pub' and spec.group in ('sensor', 'diagnostics')}
         if cfg.publish_ground_truth:
             pubs = self._with_ground_truth(pubs)
         self._clock_pub = self._make_publisher(CLOCK_TOPIC) if cfg.sim_time else None
-        self._live: Tuple[NodeConfig, Dict[str, object]] = (cfg, pubs)
+        self._live = (cfg, pubs)
         self._fast_cdr = cdr_matches_rmw()
         self._ticker = Ticker(self._emu, self.lock, lambda: self._live, self._clock_pub,
                               self._fast_cdr, lambda: self.get_clock().now().nanoseconds,
                               self.get_logger(), self._housekeeping, self._on_anchor,
-                              self.context.ok)
+                              self.context.ok, self._apply_commands)
+        self._ticker.on_fatal = lambda exc: self._on_fatal and self._on_fatal(exc)
         self._lockstep = LockstepDriver(self, self._ticker, self._clock_pub)
         self.lockstep_timeouts = self._lockstep.timeouts if cfg.lockstep else None
         # Commands: best effort (matches reliable and best-effort publishers); reliable in
         # lockstep, so that no barrier message is dropped.
-        self._inputs = command_inputs(self._emu, self.lock, self.get_logger().warning)
+        self._inputs = command_inputs(self._emu, lambda: self._live[0].rig.p_prv_max,
+                                      self.get_logger().warning)
         self._subs = [
             self.create_subscription(
                 Float64, cmd.topic, self._lockstep.wrap(cmd),
                 RELIABLE_COMMANDS if cfg.lockstep else qos_profile(TOPICS_BY_NAME[cmd.topic].qos),
-                qos_overriding_options=QoSOverridingOptions.with_default_policies())
+                qos_overriding_options=QoSOverridingOptions.with_default_policies(), raw=True)
             for cmd in self._inputs.values()]
         self._reset_srv = self.create_service(Trigger, 'reset', self._on_reset)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
         clock = f'sim time x{cfg.real_time_factor:g}' if cfg.publish_clock else 'wall clock'
         if cfg.lockstep:
             clock = f'lockstep (waits for {", ".join(cfg.lockstep_wait_for) or "step calls"})'
@@ -160,11 +150,28 @@ class HydroRigNode(Node):
             f'scenario {self._scenario_name or "none"}, ground truth '
             f'{"on" if cfg.publish_ground_truth else "off"}, rmw {self._rmw}')
 
+    def _teardown(self):
+        """Undo ``_build`` (lifecycle cleanup): no emulator, no publishers, no ticker."""
+        if self._emu is None:
+            return
+        self.stop()
+        for pub in list(self._live[1].values()) + [self._clock_pub]:
+            if pub is not None:
+                self._destroy_publisher(pub)
+        for sub in self._subs:
+            self.destroy_subscription(sub)
+        self.destroy_service(self._reset_srv)
+        self._lockstep.destroy()
+        self._live, self._emu, self._clock_pub = (self._live[0], {}), None, None
+
+    def _destroy_publisher(self, pub):
+        self.destroy_publisher(pub)
+
     def _make_publisher(self, topic: str):
         spec = TOPICS_BY_NAME[topic]
         # Lockstep: no default QoS-event handlers on the publishers (one wait-set entity
         # each, waited on every tick); the subscriptions keep theirs.
-        events = PublisherEventCallbacks(use_default_callbacks=not self._lockstep_mode)
+        events = PublisherEventCallbacks(use_default_callbacks=not self._live[0].lockstep)
         return self.create_publisher(
             msg_class(spec.type), spec.name, qos_profile(spec.qos), event_callbacks=events,
             qos_overriding_options=QoSOverridingOptions.with_default_policies())
@@ -211,21 +218,23 @@ class HydroRigNode(Node):
     @property
     def running(self) -> bool:
         """Tell whether the real-time tick thread runs."""
-        return self._ticker.running
+        ticker = getattr(self, '_ticker', None)
+        return self._emu is not None and ticker is not None and ticker.running
 
     @property
     def tick_error(self) -> Optional[BaseException]:
         """Return the exception that ended the tick thread, or None."""
-        return self._ticker.error
+        ticker = getattr(self, '_ticker', None)
+        return ticker.error if ticker is not None else None
 
     @property
     def on_fatal(self) -> Optional[Callable[[BaseException], None]]:
         """Return the callable run (in the tick thread) if the tick loop dies."""
-        return self._ticker.on_fatal
+        return self._on_fatal
 
     @on_fatal.setter
     def on_fatal(self, callback: Optional[Callable[[BaseException], None]]) -> None:
-        self._ticker.on_fatal = callback
+        self._on_fatal = callback
 
     @property
     def publisher_topics(self) -> Tuple[str, ...]:
@@ -236,6 +245,26 @@ class HydroRigNode(Node):
     def command_counts(self) -> Dict[str, Dict[str, int]]:
         """Return {input: {'refused': n, 'clamped': n}} since start."""
         return {name: dict(cmd.counts) for name, cmd in self._inputs.items()}
+
+    def command(self, name: str) -> float:
+        """Return the command of input ``name`` in force from the next tick on."""
+        pending = self._inputs[name].pending
+        if pending is not None:
+            return pending
+        return self._emu.prv_setpoint if name == 'prv' else self._emu.bdcv_command
+
+    def apply_command(self, name: str, value: float) -> None:
+        """Handle ``value`` for input ``name`` as a message on its topic (no barrier message)."""
+        self._inputs[name](serialize_message(Float64(data=float(value))))
+
+    @property
+    def lockstep(self) -> LockstepDriver:
+        """Return the lockstep driver (barrier, step service, guard; see ros/lockstep.py)."""
+        return self._lockstep
+
+    def _apply_commands(self) -> None:
+        for cmd in self._inputs.values():
+            cmd.apply()
 
     def publisher(self, topic: str):
         """Return the publisher of a relative topic name (as in topics.py), or None."""
@@ -255,6 +284,9 @@ class HydroRigNode(Node):
             return SetParametersResult(successful=False, reason=reason)
         if new is config:
             return SetParametersResult(successful=True)
+        if self._emu is None:            # not configured yet (lifecycle): values only
+            self._live = (new, pubs)
+            return SetParametersResult(successful=True)
         if new.publish_ground_truth:     # publishers exist before any tick can use them
             pubs = self._with_ground_truth(pubs)
         with self.lock:
@@ -263,7 +295,7 @@ class HydroRigNode(Node):
                     self._emu.set_rig_parameters(new.rig)
                 for sensor, sp in changed_sensors(config, new).items():
                     self._emu.sensors.set_parameters(sensor, sp)
-            except (HydroRigError, ValueError, TypeError) as exc:
+            except (HydroRigError, ArithmeticError, ValueError, TypeError) as exc:
                 self._emu.set_rig_parameters(config.rig)
                 for sensor, sp in config.sensors.items():
                     self._emu.sensors.set_parameters(sensor, sp)
@@ -271,31 +303,22 @@ class HydroRigNode(Node):
             self._live = (new, pubs)
         return SetParametersResult(successful=True)
 
-    def _on_reset(self, request, response):
+    def reset(self) -> str:
+        """Restore the emulator's initial state and default commands (time continues)."""
         with self.lock:
+            for cmd in self._inputs.values():
+                cmd.pending = None
             self._emu.reset()
             self._ticker.diverged = None
             prv, bdcv = self._emu.prv_setpoint, self._emu.bdcv_command
-        response.success = True
-        response.message = (
-            f'reset to the initial state of scenario {self._scenario_name or "none"}; '
-            f'commands prv={prv:g} Pa, bdcv={bdcv:g}; effective from the next tick')
-        self.get_logger().info(response.message)
+        message = (f'reset to the initial state of scenario {self._scenario_name or "none"}; '
+                   f'commands prv={prv:g} Pa, bdcv={bdcv:g}; effective from the next tick')
+        self.get_logger().info(message)
+        return message
+
+    def _on_reset(self, request, response):
+        response.success, response.message = True, self.reset()
         return response
-
-    # ---------------------------------------------------------------- lockstep
-    @property
-    def lockstep(self) -> LockstepDriver:
-        """Return the lockstep driver (barrier, step service, guard; see ros/lockstep.py)."""
-        return self._lockstep
-
-    def apply_command(self, name: str, value: float) -> None:
-        """Apply a command of input ``name`` as if it arrived on its topic (no barrier)."""
-        self._inputs[name](Float64(data=float(value)))
-
-    def reset_rig(self) -> str:
-        """Reset as the reset service does; return its message."""
-        return self._on_reset(Trigger.Request(), Trigger.Response()).message
 
     # ---------------------------------------------------------------- ticking
     def step(self, n: int = 1) -> None:
@@ -311,14 +334,13 @@ class HydroRigNode(Node):
 
     def stop(self, timeout: float = 5.0) -> None:
         """Stop the tick thread and wait for it (at most ``timeout`` s)."""
-        self._ticker.stop(timeout)
+        if self.running:
+            self._ticker.stop(timeout)
 
     def destroy_node(self):
         """Stop the tick thread, then destroy the node."""
-        if hasattr(self, '_ticker'):
+        if getattr(self, '_emu', None) is not None and self.running:
             self._ticker.stop()
-        if hasattr(self, '_lockstep'):
-            self._lockstep.destroy()
         return super().destroy_node()
 
     # ---------------------------------------------------------- housekeeping
@@ -395,38 +417,10 @@ class HydroRigNode(Node):
         self._live[1][DIAGNOSTICS_TOPIC].publish(array)
 
 
-def _fail(exc: BaseException, code: int = 2) -> int:
-    """Print a one-line error on stderr (no traceback); return the exit code."""
-    text = one_line(exc)
-    if type(exc).__name__ == 'UnknownROSArgsError':
-        text = f'unknown ROS arguments {text}'
-    print(f'hydro_rig_node: error: {text}', file=sys.stderr)
-    return code
-
-
 def main(args=None) -> int:
-    """Run ``hydro_rig_node [--ros-args ...]`` until Ctrl-C / SIGTERM."""
-    try:
-        rclpy.init(args=args)
-    except Exception as exc:  # noqa: B902 - malformed --ros-args
-        return _fail(exc)
-    node = None
-    try:
-        node = HydroRigNode()
-        node.on_fatal = lambda exc: rclpy.try_shutdown()
-        node.start()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ParameterError as exc:   # bad parameter at start-up
-        return _fail(exc)
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    if node is not None and node.tick_error is not None:   # the tick loop died
-        return _fail(node.tick_error, 1)
-    return 0
+    """Run ``hydro_rig_node [--lifecycle] [--ros-args ...]`` (see app.py)."""
+    from .app import run
+    return run(args)
 
 
 if __name__ == '__main__':

@@ -48,7 +48,7 @@ class RigNodeAdapter:
 
     def reset(self) -> None:
         """As the reset service."""
-        self.node.reset_rig()
+        self.node.reset()
 
     def parameter_names(self) -> List[str]:
         """Names of the node's parameters."""
