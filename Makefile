@@ -80,7 +80,8 @@ run: $(STAMP)
 bench: $(STAMP)
 	$(DDS) bash -c 'set -e; python benchmarks/bench_model.py; \
 	  python benchmarks/bench_node.py; python benchmarks/bench_record.py; \
-	  python benchmarks/bench_record.py --recording-qos'
+	  python benchmarks/bench_record.py --recording-qos; \
+	  python benchmarks/bench_lockstep.py'
 
 clean:
 	rm -rf build install log .pytest_cache *.egg-info $(VENV)/numba_cache

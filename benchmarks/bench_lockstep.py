@@ -51,11 +51,11 @@ def _controller_class():
 
 
 def bench_in_process(context, ticks, runs, executor='events'):
-    """Return (ticks/s per run, share of the time in the rig's tick)."""
+    """Return (ticks/s per run, share of the time in the rig's tick, CPU s per tick)."""
     from hydro_rig_sim.testing.harness import RigHarness
 
     controller_class = _controller_class()
-    rates, shares = [], []
+    rates, shares, cpu = [], [], []
     for _ in range(runs + 1):            # the first run warms up (JIT, discovery)
         harness = RigHarness(context, scenario='paper', executor=executor)
         controller = controller_class(context)
@@ -70,14 +70,15 @@ def bench_in_process(context, ticks, runs, executor='events'):
             return result
         rig.tick = timed_tick
         harness.add_node(controller, wait_for=['prv/command'])
-        start = time.perf_counter()
+        start, cpu_start = time.perf_counter(), time.process_time()
         harness.step(ticks)
         elapsed = time.perf_counter() - start
+        cpu.append((time.process_time() - cpu_start) / ticks)
         harness.close()
         controller.destroy_node()
         rates.append(ticks / elapsed)
         shares.append(spent[0] / elapsed)
-    return rates[1:], shares[1:]
+    return rates[1:], shares[1:], cpu[1:]
 
 
 def bench_dds(context, domain_id, ticks, runs):
@@ -130,12 +131,14 @@ def main(argv=None):
     rclpy.init(context=context, domain_id=domain_id)
     try:
         for executor in ('events', 'single'):
-            rates, shares = bench_in_process(context, args.ticks, args.runs, executor)
+            rates, shares, cpu = bench_in_process(context, args.ticks, args.runs, executor)
             print(f'lockstep in-process (RigHarness, {executor} executor, Python controller, '
                   f'{args.ticks} ticks x {args.runs}): median {statistics.median(rates):.0f} '
                   f'ticks/s (runs: {", ".join(f"{r:.0f}" for r in rates)}; target >= 2000); '
-                  f'rig tick (emulator + publish) {100 * statistics.median(shares):.0f} % of '
-                  f'the time, executor waits and callbacks the rest', flush=True)
+                  f'CPU {1e6 * statistics.median(cpu):.0f} us per tick (all threads; '
+                  f'{1 / statistics.median(cpu):.0f} ticks per CPU second); rig tick '
+                  f'(emulator + publish) {100 * statistics.median(shares):.0f} % of the wall '
+                  f'time, executor waits and callbacks the rest', flush=True)
         dds = bench_dds(context, domain_id, args.ticks, max(3, args.runs // 2))
         print(f'lockstep over DDS (hydro_rig_node in a child process, controller here, '
               f'{args.ticks} ticks x {len(dds)}): median {statistics.median(dds):.0f} ticks/s '
