@@ -1,0 +1,67 @@
+"""
+The lockstep parameters at start-up: accepted values work, bad ones give one line.
+
+In-process node creation on the test's own context (hypothesis over the values), and the
+command line: a bad value exits with status 2 and a one-line error, no traceback.
+"""
+
+import os
+import subprocess
+import sys
+
+from hydro_rig_sim.errors import ParameterError
+from hydro_rig_sim.lockstep import LOCKSTEP_TOPICS
+from hydro_rig_sim.ros.node import HydroRigNode
+from hypothesis import given, HealthCheck, settings, strategies as st
+import pytest
+from rclpy.parameter import Parameter
+
+TOPIC_TEXT = st.sampled_from(LOCKSTEP_TOPICS) | st.text(
+    alphabet='abcdefghijklmnopqrstuvwxyz/_', min_size=1, max_size=15)
+
+
+@settings(max_examples=25, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(wait_for=st.lists(TOPIC_TEXT, min_size=1, max_size=3),
+       timeout=st.floats(allow_nan=True, allow_infinity=True, width=64),
+       steps=st.integers(min_value=-5, max_value=2_000_000))
+def test_lockstep_parameters_are_accepted_or_named(ros_context, wait_for, timeout, steps):
+    overrides = [Parameter('lockstep', value=True),
+                 Parameter('lockstep.wait_for', value=wait_for),
+                 Parameter('lockstep.timeout', value=timeout),
+                 Parameter('lockstep.steps_per_call', value=steps)]
+    valid = (all(t.lstrip('/') in LOCKSTEP_TOPICS for t in wait_for)
+             and 0.0 <= timeout <= 3600.0 and 1 <= steps <= 1_000_000)
+    try:
+        node = HydroRigNode(context=ros_context, parameter_overrides=overrides)
+    except ParameterError as exc:
+        assert not valid, str(exc)
+        assert str(exc).startswith('lockstep.') and '\n' not in str(exc)
+    else:
+        assert valid
+        assert node.config.lockstep_wait_for and node.lockstep.barrier.topics
+        assert node.config.steps_per_call == steps
+        node.destroy_node()
+
+
+def test_wait_for_without_lockstep_is_refused(ros_context):
+    with pytest.raises(ParameterError, match='lockstep.wait_for: only with lockstep'):
+        HydroRigNode(context=ros_context, parameter_overrides=[
+            Parameter('lockstep.wait_for', value=['prv/command'])])
+
+
+@pytest.mark.parametrize('args, words', [
+    (['-p', 'lockstep:=true', '-p', 'lockstep.wait_for:=[valve/command]'],
+     'lockstep.wait_for: '),
+    (['-p', 'lockstep:=true', '-p', 'lockstep.timeout:=-1.0'], 'lockstep.timeout'),
+    (['-p', 'lockstep:=true', '-p', 'lockstep.steps_per_call:=0'], 'lockstep.steps_per_call'),
+])
+def test_bad_lockstep_value_on_the_command_line_exits_2(args, words, ros_domain_id):
+    env = dict(os.environ, ROS_DOMAIN_ID=str(ros_domain_id),
+               ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    result = subprocess.run([sys.executable, '-m', 'hydro_rig_sim.ros.node', '--ros-args']
+                            + args, env=env, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2
+    lines = [line for line in result.stderr.splitlines() if 'error' in line]
+    assert len(lines) == 1 and words in lines[0], result.stderr
+    assert 'Traceback' not in result.stderr
