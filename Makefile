@@ -1,7 +1,7 @@
 # hydro_rig_sim developer / CI entry points.
 #
 #   make venv    create .venv if missing and install requirements.txt + this package (editable)
-#   make test    venv, then pytest test/ (prints the 10 slowest durations)
+#   make test    venv, then pytest test/ examples/ (prints the 10 slowest durations)
 #   make run     venv, then $(RUN_CMD)
 #   make bench   venv, then benchmarks/bench_model.py, bench_node.py and bench_record.py
 #   make soak    venv, then benchmarks/soak.py: node + recorder for SOAK_S seconds (default 1 h)
@@ -24,7 +24,7 @@ STAMP := $(VENV)/.hydro_rig_sim-installed
 # The main job: the rig node playing the paper scenario in real time, one status line a second.
 RUN_CMD ?= hydro_rig_node --ros-args -p scenario:=paper -p status_period:=1.0
 PYTEST_ARGS ?= -q --durations=10
-TESTS ?= test/
+TESTS ?= test/ examples/
 
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export PYTHONUNBUFFERED := 1
@@ -82,7 +82,8 @@ bench: $(STAMP)
 	$(DDS) bash -c 'set -e; python benchmarks/bench_model.py; \
 	  python benchmarks/bench_node.py; python benchmarks/bench_record.py; \
 	  python benchmarks/bench_faults.py; \
-	  python benchmarks/bench_record.py --recording-qos'
+	  python benchmarks/bench_record.py --recording-qos; \
+	  python benchmarks/bench_lockstep.py'
 
 SOAK_S ?= 3600
 soak: $(STAMP)

@@ -29,6 +29,10 @@
       port: 0  # TCP port of the Foxglove WebSocket live view (ros/live_view.py); 0 = off [-]
       host: '127.0.0.1'  # address the Foxglove live view binds; it has no authentication, so any other value than 127.0.0.1 logs a warning [host name or IP address]
       rate_hz: 100.0  # rate of the Foxglove live view per topic: every n-th tick, n = round(sample_rate_hz / rate_hz); live-changeable [Hz]
+    lockstep: false  # lockstep mode: the node is its own time source (/clock and stamps k*T from 0) and never advances on the wall clock, only when every lockstep.wait_for topic has delivered since the last tick, on the step service or on the lockstep.timeout guard; command subscriptions become reliable [bool]
+    # lockstep.wait_for: ['prv/command']  # default empty; relative command topics (prv/command, bdcv/command) a controller publishes once per sample; the next tick waits for one message on each (empty: only the step service advances) [topic names]
+    lockstep.timeout: 0.0  # lockstep guard [s, wall clock]: when the barrier has waited this long the node advances with the commands in force and counts a lockstep timeout in /diagnostics (WARN); 0 = wait forever
+    lockstep.steps_per_call: 1  # ticks advanced by one call of the step service (std_srvs/Trigger) [-]
     plant:
       m: 20.0  # lumped mass of piston and load [kg]; paper symbol m; source: Table I; read-only at run time
       L: 0.2  # stroke length of the cylinder [m]; paper symbol L; source: Table I; read-only at run time

@@ -15,8 +15,11 @@ Module layout of the ROS shell (hydro_rig_sim/ros/)
   lifecycle.py      the same node as an rclpy LifecycleNode (--lifecycle)
   app.py            main(): arguments, robust spinning, bounded shutdown
 
-Interface (relative names; see topics.py): subscribes prv/command, bdcv/command; publishes
-sensors/*, ground_truth/*, /diagnostics (1 Hz), /clock (publish_clock); service reset.
+Interface (names relative to the node namespace, see topics.py):
+  subscribes  prv/command, bdcv/command            std_msgs/Float64, best effort
+  publishes   sensors/*, ground_truth/*            one sample per tick, reliable
+              /diagnostics (1 Hz), /clock (publish_clock only)
+  service     reset, step (lockstep)               std_srvs/Trigger
 
 Public API of HydroRigNode (what tests and the lockstep work use)
   config            current NodeConfig (swapped atomically on each accepted live change)
@@ -30,6 +33,8 @@ Public API of HydroRigNode (what tests and the lockstep work use)
   tick_error, on_fatal       what ended the tick thread; callable(exc) run when it dies
   diagnostics_snapshot(), publish_diagnostics()
   lockstep_timeouts  hook: None or callable() -> (window, total) lockstep timeouts
+  lockstep          the LockstepDriver (lockstep.py): barrier, tick(), step service, guard
+  apply_command(name, value)   as if a command message arrived (no barrier message)
 
 Timing: the tick thread owns the loop (pacing.run_loop); the executor thread services
 commands, reset and parameters, handing work over through ``lock``.  Tick k is the plant
@@ -53,8 +58,10 @@ from hydro_rig_sim.errors import HydroRigError
 from hydro_rig_sim.model import Contact
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rclpy.qos_overriding_options import QoSOverridingOptions
+from rclpy.serialization import serialize_message
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
@@ -63,6 +70,7 @@ from . import param_binding
 from .commands import command_inputs
 from .config import changed_sensors, make_emulator, NodeConfig
 from .live_view import start_live_view
+from .lockstep import LockstepDriver, RELIABLE_COMMANDS
 from .messages import cdr_matches_rmw
 from .pacing import GcStats, LagStats, quantile
 from .ticker import one_line, Ticker
@@ -114,7 +122,7 @@ class HydroRigNode(Node):
             pubs[FAULTS_TOPIC] = self._make_publisher(FAULTS_TOPIC)
         if cfg.publish_ground_truth:
             pubs = self._with_ground_truth(pubs)
-        self._clock_pub = self._make_publisher(CLOCK_TOPIC) if cfg.publish_clock else None
+        self._clock_pub = self._make_publisher(CLOCK_TOPIC) if cfg.sim_time else None
         self._live = (cfg, pubs)
         self._fast_cdr = cdr_matches_rmw()
         self._ticker = Ticker(self._emu, self.lock, lambda: self._live, self._clock_pub,
@@ -123,16 +131,22 @@ class HydroRigNode(Node):
                               self.context.ok, self._apply_commands)
         self._ticker.on_fatal = lambda exc: self._on_fatal and self._on_fatal(exc)
         self._live_view = self._ticker.live_view = start_live_view(self, cfg)
-        # Commands (best effort: matches reliable and best-effort publishers).
+        self._lockstep = LockstepDriver(self, self._ticker, self._clock_pub)
+        self.lockstep_timeouts = self._lockstep.timeouts if cfg.lockstep else None
+        # Commands: best effort (matches reliable and best-effort publishers); reliable in
+        # lockstep, so that no barrier message is dropped.
         self._inputs = command_inputs(self._emu, lambda: self._live[0].rig.p_prv_max,
                                       self.get_logger().warning)
         self._subs = [
             self.create_subscription(
-                Float64, cmd.topic, cmd, qos_profile(TOPICS_BY_NAME[cmd.topic].qos),
+                Float64, cmd.topic, self._lockstep.wrap(cmd),
+                RELIABLE_COMMANDS if cfg.lockstep else qos_profile(TOPICS_BY_NAME[cmd.topic].qos),
                 qos_overriding_options=QoSOverridingOptions.with_default_policies(), raw=True)
             for cmd in self._inputs.values()]
         self._reset_srv = self.create_service(Trigger, 'reset', self._on_reset)
         clock = f'sim time x{cfg.real_time_factor:g}' if cfg.publish_clock else 'wall clock'
+        if cfg.lockstep:
+            clock = f'lockstep (waits for {", ".join(cfg.lockstep_wait_for) or "step calls"})'
         self.get_logger().info(
             f'rig emulator ready: {cfg.sample_rate_hz:g} Hz, {clock}, '
             f'scenario {self._scenario_name or "none"}, ground truth '
@@ -150,6 +164,7 @@ class HydroRigNode(Node):
         for sub in self._subs:
             self.destroy_subscription(sub)
         self.destroy_service(self._reset_srv)
+        self._lockstep.destroy()
         self._live, self._emu, self._clock_pub = (self._live[0], {}), None, None
 
     def _destroy_publisher(self, pub):
@@ -157,8 +172,11 @@ class HydroRigNode(Node):
 
     def _make_publisher(self, topic: str):
         spec = TOPICS_BY_NAME[topic]
+        # Lockstep: no default QoS-event handlers on the publishers (one wait-set entity
+        # each, waited on every tick); the subscriptions keep theirs.
+        events = PublisherEventCallbacks(use_default_callbacks=not self._live[0].lockstep)
         return self.create_publisher(
-            msg_class(spec.type), spec.name, qos_profile(spec.qos),
+            msg_class(spec.type), spec.name, qos_profile(spec.qos), event_callbacks=events,
             qos_overriding_options=QoSOverridingOptions.with_default_policies())
 
     def _with_ground_truth(self, pubs: Dict[str, object]) -> Dict[str, object]:
@@ -238,6 +256,15 @@ class HydroRigNode(Node):
             return pending
         return self._emu.prv_setpoint if name == 'prv' else self._emu.bdcv_command
 
+    def apply_command(self, name: str, value: float) -> None:
+        """Handle ``value`` for input ``name`` as a message on its topic (no barrier message)."""
+        self._inputs[name](serialize_message(Float64(data=float(value))))
+
+    @property
+    def lockstep(self) -> LockstepDriver:
+        """Return the lockstep driver (barrier, step service, guard; see ros/lockstep.py)."""
+        return self._lockstep
+
     def _apply_commands(self) -> None:
         for cmd in self._inputs.values():
             cmd.apply()
@@ -304,8 +331,11 @@ class HydroRigNode(Node):
         self._ticker.step(n)
 
     def start(self) -> None:
-        """Start the real-time tick thread (idempotent)."""
-        self._ticker.start()
+        """Start the real-time tick thread (idempotent); in lockstep, the lockstep driver."""
+        if self.config.lockstep:
+            self._lockstep.begin()
+        else:
+            self._ticker.start()
 
     def stop(self, timeout: float = 5.0) -> None:
         """Stop the tick thread and wait for it (at most ``timeout`` s)."""
@@ -366,7 +396,8 @@ class HydroRigNode(Node):
         us = 1e-3
         timing = D.TimingFigures(
             real_time_factor=self._rtf_achieved,
-            real_time_factor_target=cfg.real_time_factor if cfg.publish_clock else 1.0,
+            real_time_factor_target=(0.0 if cfg.lockstep   # lockstep: no speed target
+                                     else cfg.real_time_factor if cfg.publish_clock else 1.0),
             ticks_window=ticks, ticks_missed=lag.missed, ticks_missed_window=window_missed,
             lag_median_us_window=quantile(window, 0.5) * us,
             lag_p99_us_window=quantile(window, 0.99) * us,
@@ -388,7 +419,7 @@ class HydroRigNode(Node):
         with self.lock:
             return D.emulator_snapshot(
                 self._emu, self.get_fully_qualified_name(), contact,
-                'sim (/clock)' if cfg.publish_clock else 'wall', diverged=self._ticker.diverged,
+                'sim (/clock)' if cfg.sim_time else 'wall', diverged=self._ticker.diverged,
                 commands_refused_window=refused, commands_clamped_window=clamped,
                 timing=timing, extra=extra)
 
