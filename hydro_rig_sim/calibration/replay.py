@@ -19,6 +19,7 @@ from hydro_rig_sim.errors import ModelDivergedError
 from hydro_rig_sim.model import RigParameters, RigState
 from hydro_rig_sim.model.chamber import physical_pressure
 from hydro_rig_sim.model.integrator import advance, EVENT_COLUMNS, initial_contact, OK
+from hydro_rig_sim.model.parameters import PRV_LAG
 from hydro_rig_sim.model.plant import Coefficients, PA, PB, PS, QA, QB
 from hydro_rig_sim.model.rig import check_state, default_initial_state
 from hydro_rig_sim.sensors import default_sensor_parameters
@@ -127,7 +128,9 @@ class Replayer:
         end = self.recording.n - 1 if end is None else int(end)
         n_out = end + 1 - self.start
         state, _ = initial_state(self.recording, params)
-        coeffs = Coefficients.from_parameters(params)
+        # The supply is prescribed from the recording, so the PRV's own model plays no part:
+        # replay with the lag model, whose state P_s holds the prescribed value exactly.
+        coeffs = Coefficients.from_parameters(params)._replace(prv_model=float(PRV_LAG))
         y = np.array(state, dtype=np.float64)
         contact = initial_contact(y, coeffs)
         status, rows = replay(y, contact, self.recording.period, self.supply, self.u_cmd,
