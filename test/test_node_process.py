@@ -176,11 +176,10 @@ def test_lab_controller_over_dds(controller, tmp_path):
     assert 'Traceback' not in rig.text()
 
 
-def _call(c, client, request, rig, timeout=20.0):
-    c.spin_until(client.service_is_ready, 60.0, f'service {client.srv_name}', rig)
-    future = client.call_async(request)
-    c.spin_until(future.done, timeout, f'a response from {client.srv_name}', rig)
-    return future.result()
+def _call(c, client, request, rig, timeout=60.0):
+    """Call an idempotent service until answered (see _answer)."""
+    return _answer(c, client, lambda: request, rig, f'a response from {client.srv_name}',
+                   timeout=timeout)
 
 
 def test_invalid_parameter_type_code_is_refused_and_the_node_keeps_ticking(controller, tmp_path):
@@ -244,9 +243,27 @@ def test_sigint_after_parameter_abuse_ends_the_node_promptly(controller, tmp_pat
     print(f'exit {took:.2f} s after SIGINT')
 
 
+def _answer(c, client, make_request, rig, what, every_s=2.0, timeout=120.0):
+    """
+    Send ``make_request()`` every ``every_s`` until one is answered; return the answer.
+
+    A service response is lost if it is sent before the server has discovered the
+    client's response reader (more likely under load), so an unanswered request is sent
+    again: only for requests that are safe to repeat.
+    """
+    c.spin_until(client.service_is_ready, 90.0, f'service {client.srv_name}', rig)
+    sent = []
+
+    def send():
+        if not sent or time.monotonic() - sent[-1][0] > every_s:
+            sent.append((time.monotonic(), client.call_async(make_request())))
+    c.spin_until(lambda: any(f.done() for _, f in sent), timeout, what, rig, every=send)
+    return next(f.result() for _, f in sent if f.done())
+
+
 def test_lifecycle_option_runs_a_managed_node(controller, tmp_path):
-    from lifecycle_msgs.msg import Transition
-    from lifecycle_msgs.srv import ChangeState
+    from lifecycle_msgs.msg import State, Transition
+    from lifecycle_msgs.srv import ChangeState, GetState
 
     rig = Rig(_node_cmd() + ['--lifecycle', '--ros-args', '-p', 'publish_ground_truth:=false'],
               tmp_path / 'node.log')
@@ -255,11 +272,17 @@ def test_lifecycle_option_runs_a_managed_node(controller, tmp_path):
         box = []
         c.node.create_subscription(FluidPressure, 'sensors/p_a', box.append, RELIABLE)
         change = c.node.create_client(ChangeState, '/hydro_rig/change_state')
-        for tid in (Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_ACTIVATE):
+        get = c.node.create_client(GetState, '/hydro_rig/get_state')
+
+        def state():
+            return _answer(c, get, GetState.Request, rig, 'a GetState answer').current_state.id
+        assert state() == State.PRIMARY_STATE_UNCONFIGURED
+        for tid, target in ((Transition.TRANSITION_CONFIGURE, State.PRIMARY_STATE_INACTIVE),
+                            (Transition.TRANSITION_ACTIVATE, State.PRIMARY_STATE_ACTIVE)):
             assert not box                                  # nothing before activation
-            request = ChangeState.Request(transition=Transition(id=tid))
-            response = _call(c, change, request, rig, timeout=120.0)   # configure: JIT load
-            assert response.success, rig.text()
+            change.call_async(ChangeState.Request(transition=Transition(id=tid)))
+            # the response may be lost (see _answer): the state tells; configure loads the JIT
+            c.spin_until(lambda: state() == target, 120.0, f'state {target}', rig)
         c.spin_until(lambda: len(box) >= 20, 60.0, 'samples once active', rig)
     finally:
         code = rig.stop(signal.SIGINT)

@@ -61,14 +61,15 @@ class Harness:
         self.probe.create_subscription(msg_type, topic, box.append, qos)
         return box
 
-    def spin_until(self, condition, timeout=10.0, what='condition'):
+    def spin_until(self, condition, timeout=60.0, what='condition'):
+        """Spin until ``condition()``; the timeout is a hang guard (discovery under load)."""
         deadline = time.monotonic() + timeout
         while not condition():
             if time.monotonic() > deadline:
                 raise AssertionError(f'timed out after {timeout} s waiting for {what}')
             self.executor.spin_once(timeout_sec=0.01)
 
-    def wait_matched(self, node, topics, timeout=10.0):
+    def wait_matched(self, node, topics, timeout=60.0):
         """Wait until the probe's subscriptions are matched to the node's publishers."""
         def ok():
             return all(node.publisher(t).get_subscription_count() > 0 for t in topics)
@@ -81,9 +82,9 @@ class Harness:
             k = min(batch, n - done)
             target = len(box) + k
             node.step(k)
-            self.spin_until(lambda: len(box) >= target, 10.0, f'{k} samples on {topic}')
+            self.spin_until(lambda: len(box) >= target, 60.0, f'{k} samples on {topic}')
 
-    def call(self, future, timeout=10.0):
+    def call(self, future, timeout=60.0):
         self.spin_until(future.done, timeout, 'service response')
         return future.result()
 
@@ -243,9 +244,9 @@ def test_publish_clock_sim_time_from_zero_and_real_time_factor(h):
     p_a = h.listen('/sensors/p_a', FluidPressure)
     h.wait_matched(node, ['/clock', 'sensors/p_a'])
     node.start()
-    h.spin_until(lambda: len(clock) >= 10, 10.0, '/clock')
+    h.spin_until(lambda: len(clock) >= 10, 60.0, '/clock')
     k0 = node.tick_count
-    h.spin_until(lambda: node.tick_count >= k0 + 300, 10.0, '300 more ticks')
+    h.spin_until(lambda: node.tick_count >= k0 + 300, 60.0, '300 more ticks')
     node.stop()
     h.spin_until(lambda: ns_from_stamp(clock[-1].clock) == node.stamp_ns(node.tick_count),
                  5.0, 'the last /clock')
