@@ -1,18 +1,17 @@
-"""Datasets (one bag per scenario x sweep x seed case, index.csv/yaml) and the simulate --bag CLI."""
+"""Datasets (one bag per scenario x sweep x seed case, index.csv/yaml), simulate --bag CLI."""
 
 import argparse
 import csv
 import subprocess
 import sys
 
-import pytest
-import yaml
-from rosbags.rosbag2 import Reader
-
 from hydro_rig_sim.bags.cli import add_dataset_arguments, simulate_to_bags
 from hydro_rig_sim.bags.dataset import build_cases, parse_seeds, parse_sweep, run_dataset
 from hydro_rig_sim.bags.storage import BagError
 from hydro_rig_sim.errors import ParameterError, ScenarioError
+import pytest
+from rosbags.rosbag2 import Reader
+import yaml
 
 
 def test_parse_sweep_and_seeds():
@@ -33,7 +32,8 @@ def test_cases_are_the_cartesian_product_in_order():
                         [0, 1])
     assert len(cases) == 2 * 2 * 3 * 2
     assert [c.case_id for c in cases[:2]] == ['case_0000', 'case_0001']
-    assert (cases[0].scenario, cases[0].sweep, cases[0].seed) == ('paper', {'supply': 8e5, 'beta': 0.3}, 0)
+    assert (cases[0].scenario, cases[0].sweep, cases[0].seed) == (
+        'paper', {'supply': 8e5, 'beta': 0.3}, 0)
     assert (cases[1].sweep, cases[1].seed) == ({'supply': 8e5, 'beta': 0.3}, 1)
     assert cases[-1].scenario == 'reversal' and cases[-1].sweep == {'supply': 1e6, 'beta': 0.9}
     assert len({c.case_id for c in cases}) == len(cases)
@@ -138,7 +138,7 @@ def test_simulate_bag_single_and_dataset(tmp_path, capsys):
 
 
 def test_parallel_run_with_progress_bar_from_a_cli_process(tmp_path):
-    """ProcessPoolExecutor workers (spawn) from ``python -m``: bags and a tqdm bar."""
+    """Run ProcessPoolExecutor workers (spawn) from ``python -m``: bags and a tqdm bar."""
     code = ('import sys; from hydro_rig_sim.bags.dataset import run_dataset; '
             f'r = run_dataset({str(tmp_path / "p")!r}, ["paper"], ["beta=0.3,0.6"], "0", '
             'duration=0.05, jobs=2); sys.exit(len(r.failed))')

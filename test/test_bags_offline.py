@@ -1,20 +1,20 @@
-"""Offline bags: format (rosbag2 v9 / MCAP as Jazzy writes it), content and reproducibility.
+"""
+Offline bags: format (rosbag2 v9 / MCAP as Jazzy writes it), content and reproducibility.
 
 Read back with two independent readers: rosbags' Reader and the ``mcap`` package's reader.
 """
 
-import re
 from pathlib import Path
-
-import pytest
-import yaml
-from mcap.reader import make_reader
-from rosbags.rosbag2 import Reader
-from rosbags.typesys import Stores, get_typestore
+import re
 
 from hydro_rig_sim.bags.offline import make_emulator, write_offline_bag
 from hydro_rig_sim.bags.storage import BagError, canonical_cdr, read_mcap_messages
 from hydro_rig_sim.ros.topics import TOPICS, TOPICS_BY_NAME
+from mcap.reader import make_reader
+import pytest
+from rosbags.rosbag2 import Reader
+from rosbags.typesys import get_typestore, Stores
+import yaml
 
 TS = get_typestore(Stores.ROS2_JAZZY)
 TICKS = 300          # 0.3 s at 1 kHz
@@ -35,7 +35,8 @@ def bag(tmp_path_factory):
 
 
 def _metadata(path):
-    return yaml.safe_load((Path(path) / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    text = (Path(path) / 'metadata.yaml').read_text()
+    return yaml.safe_load(text)['rosbag2_bagfile_information']
 
 
 def test_metadata_has_what_jazzy_requires(bag):
@@ -128,8 +129,11 @@ def test_mcap_reader_schemas_channels_messages(bag):
 
 
 def test_messages_are_exactly_tick_messages(bag):
-    """Same bytes as serializing tick_messages of a fresh emulator with the same seed
-    (padding zeroed: Fast CDR leaves it uninitialized)."""
+    """
+    Check the bytes equal tick_messages of a fresh emulator with the same seed.
+
+    Padding zeroed: Fast CDR leaves it uninitialized.
+    """
     from rclpy.serialization import serialize_message
 
     from hydro_rig_sim.ros.messages import tick_messages
@@ -144,7 +148,8 @@ def test_messages_are_exactly_tick_messages(bag):
             expected[('/' + topic, s.stamp_ns)] = canonical_cdr(msgtype, serialize_message(msg))
     got = {}
     with Reader(path) as reader:
-        conns = [c for c in reader.connections if c.topic.split('/')[1] in ('sensors', 'ground_truth')]
+        conns = [c for c in reader.connections
+                 if c.topic.split('/')[1] in ('sensors', 'ground_truth')]
         for conn, t, raw in reader.messages(connections=conns):
             got[(conn.topic, t)] = bytes(raw)
     assert got == expected
@@ -236,7 +241,8 @@ def _stamps_per_topic(path):
 
 @pytest.mark.parametrize('rate', [500.0, 250.0])
 def test_simulate_bag_honours_rate(tmp_path, rate):
-    """``simulate --bag DIR --rate 500``: duration * 500 samples, 2 ms apart, metadata says so.
+    """
+    ``simulate --bag DIR --rate 500``: duration * 500 samples, 2 ms apart, metadata says so.
 
     Before: the rate never reached the emulator's tick count; 0.4 s at 500 Hz wrote 0.8 s of
     samples and the metadata said 1000 Hz.
