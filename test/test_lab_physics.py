@@ -214,3 +214,26 @@ def test_bad_prv_model_in_a_parameter_file_is_a_one_line_error(tmp_path):
     assert result.returncode == 2
     assert result.stderr.strip().splitlines() == [
         'hydro_rig: error: prv_model: must be 0 (lag) or 1 (dynamic) (got 0.5)']
+
+
+def test_lab_preset_figures_converge_with_the_step():
+    """
+    Compare the W-method at the default dt with dt / 4.
+
+    The Radau reference is impractically slow with the spool's end stops and edge switch
+    (README 'Dynamic PRV').
+    """
+    params = load_parameters('config/lab.yaml')
+    runs = [summary(*_run(params.replace(dt=dt))) for dt in (2e-5, 5e-6)]
+    coarse, fine = runs
+    assert coarse['impact_time'] == pytest.approx(fine['impact_time'], abs=1e-4)
+    assert coarse['frequency_p_a'] == pytest.approx(fine['frequency_p_a'], rel=0.005)
+    assert coarse['p2p_p_a_1s'] == pytest.approx(fine['p2p_p_a_1s'], rel=0.02)
+    for name, value in fine['steady'].items():
+        assert coarse['steady'][name] == pytest.approx(value, rel=1e-6)
+
+
+def _run(params):
+    """Return t, columns and impacts of 2.2 s of the lab scenario."""
+    r = simulate(load_scenario('lab'), params, duration=2.2)
+    return r.t, r.columns, r.impacts
