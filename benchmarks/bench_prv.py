@@ -20,14 +20,20 @@ from hydro_rig_sim.scenarios import load_scenario
 from hydro_rig_sim.simulation import simulate
 
 
-def real_time_factor(scenario, params, duration: float, repeats: int) -> list:
-    """Return simulated seconds per wall second of each of ``repeats`` runs."""
-    simulate(scenario, params, 0.01)                      # compile / load the cache
-    factors = []
+def real_time_factors(cases, duration: float, repeats: int) -> list:
+    """
+    Return simulated seconds per wall second of each case, runs interleaved.
+
+    Round-robin over the cases, so a change of the machine's load hits every case alike.
+    """
+    for name, _, params in cases:
+        simulate(load_scenario(name), params, 0.01)       # compile / load the cache
+    factors = [[] for _ in cases]
     for _ in range(repeats):
-        start = time.perf_counter()
-        simulate(scenario, params, duration)
-        factors.append(duration / (time.perf_counter() - start))
+        for i, (name, _, params) in enumerate(cases):
+            start = time.perf_counter()
+            simulate(load_scenario(name), params, duration)
+            factors[i].append(duration / (time.perf_counter() - start))
     return factors
 
 
@@ -35,7 +41,7 @@ def main() -> None:
     """Print the real-time factors of the lag and dynamic PRV."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--duration', type=float, default=3.0, help='simulated seconds [s]')
-    parser.add_argument('--repeats', type=int, default=5)
+    parser.add_argument('--repeats', type=int, default=7)
     args = parser.parse_args()
     print(f'# bench_prv  {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC  '
           f'{platform.machine()}  {os.cpu_count()} cores  load {os.getloadavg()[0]:.1f}')
@@ -48,8 +54,8 @@ def main() -> None:
         ('lab', 'lab scenario, lag', base),
     ]
     print(f"{'scenario':8} {'PRV':30} {'RTF median':>10} {'RTF min':>8}")
-    for name, label, params in cases:
-        rtf = real_time_factor(load_scenario(name), params, args.duration, args.repeats)
+    for (name, label, _), rtf in zip(cases, real_time_factors(cases, args.duration,
+                                                              args.repeats)):
         print(f'{name:8} {label:30} {statistics.median(rtf):10.1f} {min(rtf):8.1f}')
 
 
