@@ -9,4 +9,4 @@
       prv_model: 1.0  # dynamic PRV (prv.model: dynamic): spool, metering edges, outlet volume [-]
       prv_damping: 400.0  # lightly damped spool: the PRV feeds the post-impact oscillation (limit cycle) [N s/m]
       prv_mass: 0.3  # heavier armature (NG10 solenoid class): spool resonance below the line mode [kg]
-      air_fraction: 0.008  # entrained free air, 0.8 % by volume at 1 atm (0.07 % at 10 bar) [-]
+      air_fraction: 0.008  # entrained free air, 0.8 % by volume at 1 atm (0.15 % at 10 bar) [-]
