@@ -13,7 +13,7 @@
 /**:
   ros__parameters:
     sample_rate_hz: 1000.0  # tick / sample rate of the emulator and of every sensors/* and ground_truth/* topic [Hz]; 1e9/sample_rate_hz must be a whole number of ns
-    ambient_pressure: 101325.0  # ambient (atmospheric) pressure added to the core's gauge pressures on FluidPressure topics, which are absolute [Pa]
+    ambient_pressure: 101325.0  # ambient (atmospheric) pressure added to the core's gauge pressures on FluidPressure topics, which are absolute [Pa]; 3e4..1.2e5 (Everest summit ~3.4e4, a pressurised lab ~1.1e5)
     seed: 0  # seed of the sensor noise generators (same seed, same noise) [-]
     publish_ground_truth: true  # publish ground_truth/* (true plant state) besides sensors/* [bool]
     publish_clock: false  # publish /clock: simulation time starting at 0, stamps in simulation time, paced by real_time_factor; false = wall-clock pacing, stamps = node clock at start + k/sample_rate_hz [bool]
@@ -28,7 +28,7 @@
     # lockstep.wait_for: ['prv/command']  # default empty; relative command topics (prv/command, bdcv/command) a controller publishes once per sample; the next tick waits for one message on each (empty: only the step service advances) [topic names]
     lockstep.timeout: 0.0  # lockstep guard [s, wall clock]: when the barrier has waited this long the node advances with the commands in force and counts a lockstep timeout in /diagnostics (WARN); 0 = wait forever
     lockstep.steps_per_call: 1  # ticks advanced by one call of the step service (std_srvs/Trigger) [-]
-    status_period: 0.0  # period of the one-line status log (sim time, x, P_A, P_B [bar gauge], contact, real-time factor) [s]; 0 = off
+    status_period: 0.0  # period of the one-line status log (sim time, x, P_A, P_B [bar gauge], contact, real-time factor) [s]; 0 = off, else 0.01..3600 (at most 100 lines/s: a log flood into an undrained stderr pipe freezes the process)
     plant:
       m: 20.0  # lumped mass of piston and load [kg]; paper symbol m; source: Table I; read-only at run time
       L: 0.2  # stroke length of the cylinder [m]; paper symbol L; source: Table I; read-only at run time
