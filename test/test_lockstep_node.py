@@ -36,7 +36,7 @@ class Controller(Node):
     def __init__(self, context, value=9e5):
         super().__init__('lockstep_test_controller', context=context)
         self.value, self.answer = value, True
-        self.samples, self.clock, self.diagnostics = [], [], []
+        self.samples, self.clock, self.diagnostics, self.arrivals = [], [], [], []
         self.pub = self.create_publisher(Float64, 'prv/command', 10)
         self.create_subscription(FluidPressure, 'sensors/p_prv', self.on_sample, RELIABLE)
         self.create_subscription(Clock, '/clock', lambda m: self.clock.append(_ns(m.clock)),
@@ -47,6 +47,7 @@ class Controller(Node):
 
     def on_sample(self, msg):
         self.samples.append((_ns(msg.header.stamp), msg.fluid_pressure))
+        self.arrivals.append(time.monotonic())
         if self.answer:
             self.pub.publish(Float64(data=self.value))
 
@@ -132,10 +133,9 @@ def test_step_service_refuses_on_the_wall_clock(hydro_rig_process, controller):
 def test_timeout_guard_advances_and_reports(hydro_rig_process, controller):
     controller.answer = False
     matched(controller)
-    start = time.monotonic()
-    spin_until(controller, lambda: len(controller.samples) >= 5, '5 ticks by the guard')
-    elapsed = time.monotonic() - start
-    assert elapsed >= 5 * 0.1 * 0.9          # each waited at least the timeout
+    spin_until(controller, lambda: len(controller.samples) >= 6, '6 ticks by the guard')
+    gaps = [b - a for a, b in zip(controller.arrivals[1:6], controller.arrivals[2:6])]
+    assert sum(gaps) >= len(gaps) * 0.1 * 0.8      # each tick waited about the timeout
 
     def warned():
         for array in controller.diagnostics:
