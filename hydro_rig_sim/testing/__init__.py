@@ -2,4 +2,4 @@
 
 from hydro_rig_sim.testing.isolated_dds import allocate_domain_id, isolated_environment
 
-__all__ = ["allocate_domain_id", "isolated_environment"]
+__all__ = ['allocate_domain_id', 'isolated_environment']

@@ -1,4 +1,5 @@
-"""Keep ROS 2 / Fast DDS traffic of one run on loopback and in a domain of its own.
+"""
+Keep ROS 2 / Fast DDS traffic of one run on loopback and in a domain of its own.
 
 Every process that starts rclpy must have, *before* ``rclpy.init()``:
 
@@ -12,7 +13,7 @@ file descriptor stays open (in this process, or in any process that inherited it
 Command line (used by the Makefile)::
 
     python -m hydro_rig_sim.testing.isolated_dds -- CMD ARGS...
-    python hydro_rig_sim/testing/isolated_dds.py -- CMD ARGS...   # same, without importing the package
+    python hydro_rig_sim/testing/isolated_dds.py -- CMD ARGS...   # the same, no package import
 
 allocates an id (unless ``ROS_DOMAIN_ID`` is already set, which is then kept), sets both
 variables, prints ``DDS: loopback only, ROS_DOMAIN_ID=<id>`` to stderr and ``exec``s CMD
@@ -28,17 +29,17 @@ import os
 import sys
 import tempfile
 
-DISCOVERY_RANGE_VAR = "ROS_AUTOMATIC_DISCOVERY_RANGE"
-DOMAIN_ID_VAR = "ROS_DOMAIN_ID"
-DISCOVERY_RANGE = "LOCALHOST"
+DISCOVERY_RANGE_VAR = 'ROS_AUTOMATIC_DISCOVERY_RANGE'
+DOMAIN_ID_VAR = 'ROS_DOMAIN_ID'
+DISCOVERY_RANGE = 'LOCALHOST'
 
 #: Inclusive range of domain ids handed out. 0 (the ROS default) is never used; ids above
 #: 101 clash with Linux ephemeral ports for Fast DDS' port mapping.
 DOMAIN_ID_MIN = 10
 DOMAIN_ID_MAX = 99
 
-LOCK_DIR = "/tmp" if os.path.isdir("/tmp") else tempfile.gettempdir()
-LOCK_PREFIX = "hydro_rig_sim-ros-domain-"
+LOCK_DIR = '/tmp' if os.path.isdir('/tmp') else tempfile.gettempdir()
+LOCK_PREFIX = 'hydro_rig_sim-ros-domain-'
 
 # Descriptors returned by isolated_environment(); kept referenced for the process life.
 _HELD_FDS: list[int] = []
@@ -50,18 +51,19 @@ class NoFreeDomainError(RuntimeError):
 
 def lock_path(domain_id: int) -> str:
     """Path of the lock file that reserves ``domain_id``."""
-    return os.path.join(LOCK_DIR, f"{LOCK_PREFIX}{domain_id}.lock")
+    return os.path.join(LOCK_DIR, f'{LOCK_PREFIX}{domain_id}.lock')
 
 
 def allocate_domain_id(first: int = DOMAIN_ID_MIN, last: int = DOMAIN_ID_MAX) -> tuple[int, int]:
-    """Reserve the first free ROS domain id in ``[first, last]``.
+    """
+    Reserve the first free ROS domain id in ``[first, last]``.
 
     Returns ``(domain_id, fd)``; the id stays reserved while ``fd`` is open. The fd is
     not inheritable (call ``os.set_inheritable(fd, True)`` to hand it to an exec'd child).
     Raises :class:`NoFreeDomainError` if all ids are taken.
     """
     if not 1 <= first <= last <= 232:
-        raise ValueError(f"invalid domain id range {first}..{last}")
+        raise ValueError(f'invalid domain id range {first}..{last}')
     for domain_id in range(first, last + 1):
         path = lock_path(domain_id)
         try:
@@ -75,30 +77,31 @@ def allocate_domain_id(first: int = DOMAIN_ID_MIN, last: int = DOMAIN_ID_MAX) ->
             continue
         try:  # informative only: who holds it
             os.ftruncate(fd, 0)
-            os.write(fd, f"{os.getpid()}\n".encode())
+            os.write(fd, f'{os.getpid()}\n'.encode())
         except OSError:
             pass
         return domain_id, fd
     raise NoFreeDomainError(
-        f"no free ROS domain id in {first}..{last} (all {os.path.join(LOCK_DIR, LOCK_PREFIX)}*.lock are locked); "
-        f"set {DOMAIN_ID_VAR} explicitly"
+        f'no free ROS domain id in {first}..{last} (all '
+        f'{os.path.join(LOCK_DIR, LOCK_PREFIX)}*.lock are locked); set {DOMAIN_ID_VAR} explicitly'
     )
 
 
 def isolated_environment() -> tuple[int, int | None]:
-    """Set ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and a private ``ROS_DOMAIN_ID``.
+    """
+    Set ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and a private ``ROS_DOMAIN_ID``.
 
     An already set (non-empty) ``ROS_DOMAIN_ID`` is kept; otherwise one is allocated with
     :func:`allocate_domain_id` and its lock is held until the process exits.
     Returns ``(domain_id, lock_fd_or_None)``. Call it before ``rclpy.init()``.
     """
     os.environ[DISCOVERY_RANGE_VAR] = DISCOVERY_RANGE
-    existing = os.environ.get(DOMAIN_ID_VAR, "").strip()
+    existing = os.environ.get(DOMAIN_ID_VAR, '').strip()
     if existing:
         try:
             return int(existing), None
         except ValueError:
-            raise ValueError(f"{DOMAIN_ID_VAR}={existing!r} is not an integer") from None
+            raise ValueError(f'{DOMAIN_ID_VAR}={existing!r} is not an integer') from None
     domain_id, fd = allocate_domain_id()
     _HELD_FDS.append(fd)
     os.environ[DOMAIN_ID_VAR] = str(domain_id)
@@ -107,31 +110,31 @@ def isolated_environment() -> tuple[int, int | None]:
 
 def main(argv: list[str] | None = None) -> int:
     args = list(sys.argv[1:] if argv is None else argv)
-    if args and args[0] == "--":
+    if args and args[0] == '--':
         args = args[1:]
-    if not args or args[0] in ("-h", "--help"):
+    if not args or args[0] in ('-h', '--help'):
         print(
-            "usage: python -m hydro_rig_sim.testing.isolated_dds -- CMD [ARGS...]\n"
-            "Runs CMD with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and a locked, private "
-            "ROS_DOMAIN_ID (an existing ROS_DOMAIN_ID is kept).",
+            'usage: python -m hydro_rig_sim.testing.isolated_dds -- CMD [ARGS...]\n'
+            'Runs CMD with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and a locked, private '
+            'ROS_DOMAIN_ID (an existing ROS_DOMAIN_ID is kept).',
             file=sys.stderr,
         )
         return 0 if args else 2
     try:
         domain_id, fd = isolated_environment()
     except (NoFreeDomainError, ValueError) as exc:
-        print(f"DDS: {exc}", file=sys.stderr)
+        print(f'DDS: {exc}', file=sys.stderr)
         return 2
     if fd is not None:
         os.set_inheritable(fd, True)
-    print(f"DDS: loopback only, ROS_DOMAIN_ID={domain_id}", file=sys.stderr, flush=True)
+    print(f'DDS: loopback only, ROS_DOMAIN_ID={domain_id}', file=sys.stderr, flush=True)
     try:
         os.execvp(args[0], args)
     except OSError as exc:
-        print(f"DDS: cannot run {args[0]!r}: {exc}", file=sys.stderr)
+        print(f'DDS: cannot run {args[0]!r}: {exc}', file=sys.stderr)
         return 127
     return 0  # not reached
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     sys.exit(main())
