@@ -15,11 +15,9 @@ Module layout of the ROS shell (hydro_rig_sim/ros/)
   lifecycle.py      the same node as an rclpy LifecycleNode (--lifecycle)
   app.py            main(): arguments, robust spinning, bounded shutdown
 
-Interface (names relative to the node namespace, see topics.py):
-  subscribes  prv/command, bdcv/command            std_msgs/Float64, best effort
-  publishes   sensors/*, ground_truth/*            one sample per tick, reliable
-              /diagnostics (1 Hz), /clock (publish_clock only)
-  service     reset, step (lockstep)               std_srvs/Trigger
+Interface (relative names; see topics.py): subscribes prv/command, bdcv/command; publishes
+sensors/*, ground_truth/*, /diagnostics (1 Hz), /clock (publish_clock or lockstep); services
+reset and step (lockstep.py; lockstep parameters there).
 
 Public API of HydroRigNode (what tests and the lockstep work use)
   config            current NodeConfig (swapped atomically on each accepted live change)

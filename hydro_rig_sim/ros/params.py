@@ -102,6 +102,24 @@ def _node_specs() -> List[ParamSpec]:
                   'SCHED_FIFO priority of the tick thread (1..99; needs CAP_SYS_NICE or an '
                   'rtprio limit, else a warning and normal scheduling); 0 = normal scheduling. '
                   'Ignored when real_time_factor is 0 [-]', True, 'node', range=(0, 99)),
+        ParamSpec('lockstep', False,
+                  'lockstep mode: the node is its own time source (/clock and stamps k*T from '
+                  '0) and never advances on the wall clock, only when every lockstep.wait_for '
+                  'topic has delivered since the last tick, on the step service or on the '
+                  'lockstep.timeout guard; command subscriptions become reliable [bool]',
+                  True, 'node'),
+        ParamSpec('lockstep.wait_for', [],
+                  'relative command topics (prv/command, bdcv/command) a controller publishes '
+                  'once per sample; the next tick waits for one message on each (empty: only '
+                  'the step service advances) [topic names]', True, 'node',
+                  constraints='each of prv/command, bdcv/command; only with lockstep'),
+        ParamSpec('lockstep.timeout', 0.0,
+                  'lockstep guard [s, wall clock]: when the barrier has waited this long the '
+                  'node advances with the commands in force and counts a lockstep timeout in '
+                  '/diagnostics (WARN); 0 = wait forever', True, 'node', range=(0.0, 3600.0)),
+        ParamSpec('lockstep.steps_per_call', 1,
+                  'ticks advanced by one call of the step service (std_srvs/Trigger) [-]',
+                  False, 'node', range=(1, 1_000_000)),
         ParamSpec('status_period', 0.0,
                   'period of the one-line status log (sim time, x, P_A, P_B [bar gauge], '
                   'contact, real-time factor) [s]; 0 = off, else 0.01..3600 (at most 100 '
@@ -119,24 +137,6 @@ def _node_specs() -> List[ParamSpec]:
                   'rate of the Foxglove live view per topic: every n-th tick, '
                   'n = round(sample_rate_hz / rate_hz); live-changeable [Hz]', False, 'node',
                   range=(0.1, 100000.0)),
-        ParamSpec("lockstep", False,
-                  "lockstep mode: the node is its own time source (/clock and stamps k*T from "
-                  "0) and never advances on the wall clock, only when every lockstep.wait_for "
-                  "topic has delivered since the last tick, on the step service or on the "
-                  "lockstep.timeout guard; command subscriptions become reliable [bool]",
-                  True, "node"),
-        ParamSpec("lockstep.wait_for", [],
-                  "relative command topics (prv/command, bdcv/command) a controller publishes "
-                  "once per sample; the next tick waits for one message on each (empty: only "
-                  "the step service advances) [topic names]", True, "node",
-                  constraints="each of prv/command, bdcv/command; only with lockstep"),
-        ParamSpec("lockstep.timeout", 0.0,
-                  "lockstep guard [s, wall clock]: when the barrier has waited this long the "
-                  "node advances with the commands in force and counts a lockstep timeout in "
-                  "/diagnostics (WARN); 0 = wait forever", True, "node", range=(0.0, 3600.0)),
-        ParamSpec("lockstep.steps_per_call", 1,
-                  "ticks advanced by one call of the step service (std_srvs/Trigger) [-]",
-                  False, "node", range=(1, 1_000_000)),
     ]
 
 
@@ -288,7 +288,7 @@ def _yaml_value(value) -> str:
             text += '.0'
         return text
     if isinstance(value, list):
-        return "[" + ", ".join(_yaml_value(v) for v in value) + "]"
+        return '[' + ', '.join(_yaml_value(v) for v in value) + ']'
     return "'" + str(value).replace("'", "''") + "'"
 
 
@@ -315,10 +315,10 @@ def render_parameter_file() -> str:
     specs = parameter_specs()
     leaves = {spec.name for spec in specs}
     for spec in specs:
-        path = tuple(spec.name.split("."))
+        path = tuple(spec.name.split('.'))
         for i in range(1, len(path)):   # a parameter that is also a prefix: dotted keys
-            if ".".join(path[:i]) in leaves:
-                path = path[:i - 1] + (".".join(path[i - 1:]),)
+            if '.'.join(path[:i]) in leaves:
+                path = path[:i - 1] + ('.'.join(path[i - 1:]),)
                 break
         node = tree
         for part in path[:-1]:
