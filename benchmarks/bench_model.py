@@ -44,12 +44,12 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=2.2, help="simulated seconds [s]")
     parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--dt", type=float, nargs="*", default=None,
-                        help="integration steps to compare [s] (default: the configured dt, 0.5x and 1.5x)")
+                        help="integration steps to compare [s] (default: the configured dt, 0.5x and 0.2x)")
     args = parser.parse_args()
 
     scenario = load_scenario("paper")
     base = RigParameters.defaults()
-    steps = args.dt or [base.dt / 2, base.dt, base.dt * 1.5]
+    steps = args.dt or [base.dt / 5, base.dt / 2, base.dt]
     print(f"# bench_model  {datetime.date.today()}  {platform.processor() or platform.machine()}  "
           f"{os.cpu_count()} cores  python {platform.python_version()}")
 

@@ -83,9 +83,9 @@ class RigParameters:
     spool_closed: float = _p(1.0e-3, "-", "spool opening abs(s) below which both BDCV ports are shut", None,
                              live=True, source="assumed: spool overlap, 0.1 % of stroke",
                              bounds=(0.0, 1.0, "()"))
-    dt: float = _p(2.0e-5, "s", "integration step (W-method, fixed)", None,
+    dt: float = _p(1.0e-4, "s", "integration step (W-method, fixed)", None,
                    source="numerical: see benchmarks/bench_model.py",
-                   bounds=(0.0, 1e-4, "(]"))
+                   bounds=(0.0, 1e-3, "(]"))
 
     # ------------------------------------------------------------------------
     @classmethod
@@ -147,11 +147,12 @@ class RigParameters:
                     f"E(P): bulk modulus of eq. (3) must be positive over [P_v, P_max]; "
                     f"E({p:g} Pa) = {e:g} Pa with c1={self.c1:g}, c2={self.c2:g}, "
                     f"c3={self.c3:g}, E_max={self.E_max:g}")
-        # Explicit treatment of the oil springs needs omega*dt small (see integrator.py).
+        # The W-method treats the oil springs implicitly (integrator.py), so this is an
+        # accuracy rule: about 20 steps per period of the stiffest one (bench_model.py).
         omega = self.stiffest_mode()
-        _require("dt", omega * self.dt <= 0.1,
+        _require("dt", omega * self.dt <= 0.3,
                  f"too large for the stiffest hydraulic mode ({omega:.0f} rad/s): need dt <= "
-                 f"{0.1 / omega:.2e} s (or a larger alpha)", self.dt)
+                 f"{0.3 / omega:.2e} s (or a larger alpha)", self.dt)
 
     def stiffest_mode(self) -> float:
         """Upper estimate of the highest oil-spring frequency [rad/s] (chamber at its dead volume)."""

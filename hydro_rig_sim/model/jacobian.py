@@ -1,0 +1,68 @@
+"""Approximate Jacobian of the plant for the W-method (linearisation of eqs. (1), (2), (5)).
+
+A W-method keeps its order for ANY matrix J, so J only has to capture what makes the
+system stiff; the rest may be left out:
+
+* the diagonal of ``plant.stiff_diagonal`` (tanh Coulomb friction near v = 0, throttled
+  Darcy losses, valve lags, and whatever stiff diagonal entries later states add);
+* the oil-spring oscillator blocks that limit an explicit step (the line-A/chamber-A,
+  line-B/chamber-B and chamber/piston couplings):
+
+      d(dP_A/dt)/dQ_A =  E_A / V_A            d(dP_A/dt)/dv =  E_A B_A / V_A      eq. (2)
+      d(dP_B/dt)/dQ_B = -E_B / V_B            d(dP_B/dt)/dv = -E_B B_B / V_B
+      d(dQ_A/dt)/dP_A = -A_i / (rho l_A)      d(dQ_B/dt)/dP_B = A_i / (rho l_B)    eq. (1)
+      d(dv/dt)/dP_A   = -B_A / m              d(dv/dt)/dP_B   = B_B / m            eq. (5)
+      d(dx/dt)/dv     = 1
+
+  (a cavitating chamber, state below P_v, has a constant physical pressure: its pressure
+  columns are 0). Left out: the slow dependence of E on P and of the volumes on x.
+"""
+from numba import njit
+
+from .bulk_modulus import bulk_modulus
+from .plant import PA, PB, ports_open, QA, QB, S, V, X
+
+
+@njit(cache=True)
+def couplings(y, contact, c, jac):
+    """Fill jac (N_STATES x N_STATES) with J's off-diagonal oscillator entries (others 0).
+
+    The diagonal is plant.stiff_diagonal's; the integrator adds it.
+    """
+    jac[:, :] = 0.0
+    cav_a = not y[PA] > c.P_v
+    cav_b = not y[PB] > c.P_v
+    p_a = y[PA] if not cav_a else c.P_v
+    p_b = y[PB] if not cav_b else c.P_v
+    vol_a = (c.L - y[X] + c.alpha) * c.B_A
+    vol_b = (y[X] + c.alpha) * c.B_B
+    k_a = bulk_modulus(p_a, c.c1, c.c2, c.c3, c.E_max, c.P_max) / vol_a
+    k_b = bulk_modulus(p_b, c.c1, c.c2, c.c3, c.E_max, c.P_max) / vol_b
+    jac[PA, QA] = k_a
+    jac[PB, QB] = -k_b
+    if contact == 0:
+        jac[X, V] = 1.0
+        jac[PA, V] = k_a * c.B_A
+        jac[PB, V] = -k_b * c.B_B
+        if not cav_a:
+            jac[V, PA] = -c.B_A / c.m
+        if not cav_b:
+            jac[V, PB] = c.B_B / c.m
+    if ports_open(y[S], c):
+        if not cav_a:
+            jac[QA, PA] = -c.A_i / (c.rho * c.l_A)
+        if not cav_b:
+            jac[QB, PB] = c.A_i / (c.rho * c.l_B)
+
+
+@njit(cache=True)
+def structure_key(y, contact, c):
+    """Integer that changes whenever the sparsity pattern of couplings() changes."""
+    key = contact
+    if not y[PA] > c.P_v:
+        key += 4
+    if not y[PB] > c.P_v:
+        key += 8
+    if ports_open(y[S], c):
+        key += 16
+    return key
