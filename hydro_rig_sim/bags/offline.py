@@ -32,6 +32,7 @@ class OfflineResult:
     wall_s: float              # elapsed
     bytes: int
     parameters: dict[str, Any] = field(default_factory=dict)
+    method: str = 'tick'       # 'batch' or 'tick': which path wrote the bag
 
     @property
     def messages(self) -> int:
@@ -73,13 +74,17 @@ def write_offline_bag(out_dir: Path | str,
                       clock: bool = True,
                       diagnostics: bool = False,
                       custom_data: Mapping[str, str] | None = None,
-                      progress: Callable[[int, int], None] | None = None) -> OfflineResult:
+                      progress: Callable[[int, int], None] | None = None,
+                      method: str = 'auto') -> OfflineResult:
     """Write one offline bag and return what was written.
 
     ``emulator_factory_or_scenario``: a scenario (name such as ``"paper"``, YAML path or
     ``Scenario``), a ready ``RigEmulator``, or a callable ``factory(seed) -> RigEmulator``.
     ``duration``: simulated seconds (default: the scenario's duration).
     ``progress(done_ticks, total_ticks)`` is called now and then (e.g. a tqdm update).
+    ``method``: ``'batch'`` (whole case at once, bags/batch.py), ``'tick'`` (the emulator's
+    tick loop) or ``'auto'``: batch unless the case needs the tick path (diagnostics,
+    faults; see ``batch.unsupported_reason``). Both write the same bytes.
     """
     from rclpy.serialization import serialize_message
 
@@ -102,6 +107,14 @@ def write_offline_bag(out_dir: Path | str,
         raise BagError(f'duration must be > 0 s (got {duration})')
     rate = float(getattr(emu, 'sample_rate_hz', sample_rate_hz))
     n_ticks = int(round(duration * rate))
+    from .batch import unsupported_reason
+
+    if method not in ('auto', 'batch', 'tick'):
+        raise BagError(f"method: must be 'auto', 'batch' or 'tick' (got {method!r})")
+    reason = unsupported_reason(emu, diagnostics) if method != 'tick' else 'tick requested'
+    if method == 'batch' and reason:
+        raise BagError(f'batch path not possible: {reason}')
+    use_batch = reason is None
 
     topics = published_topics(ground_truth=ground_truth, diagnostics=diagnostics, clock=clock)
     specs = [TopicSpec(t.resolved(namespace), t.msgtype, (t.offered_qos(),)) for t in topics]
@@ -128,10 +141,15 @@ def write_offline_bag(out_dir: Path | str,
         msgtypes = {t.name: t.msgtype for t in topics}
         clock_conn = conns.get(CLOCK_TOPIC)
         diag_conn = conns.get(DIAGNOSTICS_TOPIC)
+        if use_batch:
+            _write_batch(bag, emu, n_ticks, conns, ambient_pressure, ground_truth,
+                         clock_conn is not None)
+            if progress is not None:
+                progress(n_ticks, n_ticks)
         write = bag.write_conn
         step = max(1, n_ticks // 200)
         next_diag_ns = 1_000_000_000  # like the node: the first status after 1 s
-        for k in range(1, n_ticks + 1):
+        for k in range(1, 0 if use_batch else n_ticks + 1):
             s = emu.tick()
             stamp = int(s.stamp_ns)
             if clock_conn is not None:
@@ -151,7 +169,17 @@ def write_offline_bag(out_dir: Path | str,
     path = Path(out_dir)
     size = sum(p.stat().st_size for p in path.iterdir())
     return OfflineResult(path, n_ticks, counts, n_ticks / rate, wall, size,
-                         dict(parameters or {}))
+                         dict(parameters or {}), 'batch' if use_batch else 'tick')
+
+
+def _write_batch(bag, emu, n_ticks, conns, ambient, ground_truth, clock):
+    from .batch import build_streams, run_arrays
+    from .mcap_bulk import write_streams
+
+    run = run_arrays(emu, n_ticks)
+    ids = {rel: conn.id for rel, (_name, conn) in conns.items()}
+    streams, rel_topics = build_streams(run, ids, ambient, ground_truth, clock)
+    write_streams(bag, streams, [conns[rel][0] for rel in rel_topics])
 
 
 def _diagnostics_builder(namespace: str = '/'):
