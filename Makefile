@@ -3,7 +3,8 @@
 #   make venv    create .venv if missing and install requirements.txt + this package (editable)
 #   make test    venv, then pytest test/ (prints the 10 slowest durations)
 #   make run     venv, then $(RUN_CMD)
-#   make bench   venv, then benchmarks/bench_model.py, bench_node.py and bench_record.py
+#   make bench   venv, then benchmarks/bench_model.py, bench_bags.py, bench_dataset.py,
+#                bench_node.py and bench_record.py
 #   make clean   remove build/test artefacts (keeps .venv);  make distclean  also removes .venv
 #
 # Every target that may start rclpy runs through the domain allocator
@@ -19,6 +20,9 @@ PYTHON ?= $(shell command -v python3.11 || command -v python3)
 PIP_VERSION := 26.3
 REQ_STAMP := $(VENV)/.requirements-installed
 STAMP := $(VENV)/.hydro_rig_sim-installed
+# @mcap/core (the Foxglove app's MCAP reader) for test/test_bags_batch.py, pinned by the lock.
+JS_DIR := $(VENV)/mcap-js
+JS_STAMP := $(JS_DIR)/.installed
 
 # The main job: the rig node playing the paper scenario in real time, one status line a second.
 RUN_CMD ?= hydro_rig_node --ros-args -p scenario:=paper -p status_period:=1.0
@@ -36,7 +40,7 @@ DDS := $(PY) hydro_rig_sim/testing/isolated_dds.py --
 
 .PHONY: venv test run bench clean distclean
 
-venv: $(STAMP)
+venv: $(STAMP) $(JS_STAMP)
 
 PIP := $(PY) -m pip --disable-pip-version-check
 # pip's output goes to a log (this machine's pip config prints one warning per package);
@@ -71,14 +75,21 @@ $(STAMP): $(REQ_STAMP) setup.py setup.cfg package.xml
 	$(PIP) install --no-deps --no-build-isolation -e . $(call LOGGED,pip-editable) && \
 	touch $@
 
-test: $(STAMP)
+$(JS_STAMP): test/js/package.json test/js/package-lock.json
+	@mkdir -p $(JS_DIR) && cp test/js/package.json test/js/package-lock.json $(JS_DIR)/
+	@command -v npm >/dev/null || { echo "make: npm (Node.js) is needed for @mcap/core"; exit 1; }
+	@echo "installing @mcap/core into $(JS_DIR) (npm ci)"
+	@npm ci --prefix $(JS_DIR) --no-audit --no-fund $(call LOGGED,npm-ci) && touch $@
+
+test: $(STAMP) $(JS_STAMP)
 	$(DDS) pytest $(PYTEST_ARGS) $(TESTS)
 
 run: $(STAMP)
 	$(DDS) $(RUN_CMD)
 
 bench: $(STAMP)
-	$(DDS) bash -c 'set -e; python benchmarks/bench_model.py; \
+	$(DDS) bash -c 'set -e; python benchmarks/bench_model.py; python benchmarks/bench_bags.py; \
+	  python benchmarks/bench_dataset.py; \
 	  python benchmarks/bench_node.py; python benchmarks/bench_record.py; \
 	  python benchmarks/bench_record.py --recording-qos'
 
