@@ -139,6 +139,15 @@ def add_dataset_arguments(parser) -> None:
     g.add_argument('--no-clock', action='store_true', help='no /clock topic')
     g.add_argument('--namespace', default='/', metavar='NS',
                    help='node namespace the topic names are resolved in (default /)')
+    g.add_argument('--format', dest='dataset_format', choices=('bag', 'parquet'), default='bag',
+                   help='bag: a rosbag2 MCAP bag per case (default); parquet: one Parquet '
+                        'file per case (CSV columns + sensor readings) and index.parquet')
+    g.add_argument('--scheduler', metavar='ADDRESS',
+                   help='run the cases on Dask: tcp://HOST:PORT of a running scheduler, or '
+                        'local (a LocalCluster of --jobs workers on 127.0.0.1); default: a '
+                        'local process pool')
+    g.add_argument('--resume', action='store_true',
+                   help='DIR may exist: skip cases whose bag/file is complete, run the rest')
 
 
 def simulate_to_bags(args, params=None) -> int:
@@ -152,7 +161,11 @@ def simulate_to_bags(args, params=None) -> int:
     rate = getattr(args, 'rate', 1000.0)
     base = _overrides(params)
     scenarios = list(args.scenario) if isinstance(args.scenario, (list, tuple)) else [args.scenario]
-    if len(scenarios) == 1 and not args.sweep and len(seeds) == 1:
+    fmt = getattr(args, 'dataset_format', 'bag')
+    scheduler = getattr(args, 'scheduler', None)
+    resume = getattr(args, 'resume', False)
+    single = len(scenarios) == 1 and not args.sweep and len(seeds) == 1
+    if single and fmt == 'bag' and not scheduler and not resume:
         from hydro_rig_sim.bags.offline import make_emulator
         from hydro_rig_sim.scenarios import load_scenario
 
@@ -166,12 +179,13 @@ def simulate_to_bags(args, params=None) -> int:
                                 namespace=args.namespace)
         print(f'bag {res.path}: {res.ticks} ticks, {res.messages} messages, '
               f'{res.bytes / 1e6:.2f} MB in {res.wall_s:.2f} s '
-              f'({res.duration_s / res.wall_s:.1f}x real time)')
+              f'({res.duration_s / res.wall_s:.1f}x real time, {res.method} path)')
         return 0
     res = run_dataset(args.bag, scenarios, args.sweep, seeds, base=base, duration=args.duration,
                       sample_rate_hz=rate, jobs=args.jobs,
                       ground_truth=not args.no_ground_truth, clock=not args.no_clock,
-                      namespace=args.namespace, command=shlex.join(sys.argv))
+                      namespace=args.namespace, command=shlex.join(sys.argv), fmt=fmt,
+                      scheduler=scheduler, resume=resume)
     failed = res.failed
     print(f'dataset {res.out_dir}: {len(res.rows) - len(failed)}/{len(res.rows)} bags in '
           f'{res.wall_s:.1f} s; index: {res.out_dir / "index.csv"}')

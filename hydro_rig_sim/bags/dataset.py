@@ -26,7 +26,6 @@ import itertools
 import os
 import shutil
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
@@ -48,10 +47,16 @@ class Case:
     ground_truth: bool = True
     clock: bool = True
     namespace: str = '/'
+    fmt: str = 'bag'                    # 'bag' (rosbag2 MCAP directory) or 'parquet' (file)
 
     @property
     def bag_name(self) -> str:
-        return self.case_id
+        return self.case_id if self.fmt == 'bag' else f'{self.case_id}.parquet'
+
+    def complete(self, out_root: Path) -> bool:
+        """Whether this case's output exists complete (bag: metadata.yaml; Parquet: file)."""
+        path = Path(out_root) / self.bag_name
+        return (path / 'metadata.yaml').is_file() if self.fmt == 'bag' else path.is_file()
 
 
 def parse_sweep(text: str) -> tuple[str, list[float]]:
@@ -108,7 +113,7 @@ def build_cases(scenarios: Sequence[str], sweeps: Mapping[str, Sequence[float]] 
                 seeds: Sequence[int] = (0,), *, base: Mapping[str, float] | None = None,
                 duration: float | None = None, sample_rate_hz: float = 1000.0,
                 ground_truth: bool = True, clock: bool = True,
-                namespace: str = '/') -> list[Case]:
+                namespace: str = '/', fmt: str = 'bag') -> list[Case]:
     sweeps = dict(sweeps or {})
     names = list(sweeps)
     combos = list(itertools.product(*(sweeps[n] for n in names))) if names else [()]
@@ -118,7 +123,8 @@ def build_cases(scenarios: Sequence[str], sweeps: Mapping[str, Sequence[float]] 
             for seed in seeds:
                 cases.append(Case(f'case_{len(cases):04d}', str(scenario), int(seed),
                                   dict(zip(names, combo)), dict(base or {}), duration,
-                                  float(sample_rate_hz), ground_truth, clock, namespace))
+                                  float(sample_rate_hz), ground_truth, clock, namespace,
+                                  fmt))
     return cases
 
 
@@ -168,13 +174,23 @@ def run_case(case: Case, out_root: str) -> dict:
         emu, overrides = _prepare(case)
         meta = {'hydro_rig_sim.case_id': case.case_id,
                 'hydro_rig_sim.sweep': ','.join(f'{k}={v!r}' for k, v in case.sweep.items())}
-        res = write_offline_bag(out, emu, case.duration, case.seed,
-                                parameters=overrides, ground_truth=case.ground_truth,
-                                clock=case.clock, namespace=case.namespace, custom_data=meta)
-        row.update(duration_s=res.duration_s, ticks=res.ticks, messages=res.messages,
-                   wall_s=round(res.wall_s, 3), status='ok')
+        if case.fmt == 'parquet':
+            from .parquet import write_parquet_case
+
+            duration = case.duration or emu.scenario.duration
+            rows, wall = write_parquet_case(out, emu, duration, meta)
+            row.update(duration_s=(rows - 1) * emu.period, ticks=rows - 1, messages='',
+                       wall_s=round(wall, 3), status='ok')
+        else:
+            res = write_offline_bag(out, emu, case.duration, case.seed,
+                                    parameters=overrides, ground_truth=case.ground_truth,
+                                    clock=case.clock, namespace=case.namespace,
+                                    custom_data=meta)
+            row.update(duration_s=res.duration_s, ticks=res.ticks, messages=res.messages,
+                       wall_s=round(res.wall_s, 3), status='ok')
     except Exception as err:  # noqa: BLE001 - reported per case
-        shutil.rmtree(out, ignore_errors=True)   # never leave a half-written bag behind
+        if out.is_dir() and not (out / 'metadata.yaml').exists():
+            shutil.rmtree(out, ignore_errors=True)   # never leave a half-written bag behind
         row.update(duration_s='', ticks='', messages='', wall_s=round(time.perf_counter() - t0, 3),
                    status=f'failed: {type(err).__name__}: {err}'.replace('\n', ' '))
     return row
@@ -198,15 +214,27 @@ def run_dataset(out_dir: Path | str, scenarios: Sequence[str] = ('paper',),
                 duration: float | None = None, sample_rate_hz: float = 1000.0,
                 jobs: int | None = None, ground_truth: bool = True, clock: bool = True,
                 namespace: str = '/', progress: bool = True,
-                command: str = '') -> DatasetResult:
-    """Write one bag per case into ``out_dir`` and ``index.csv`` / ``index.yaml``.
+                command: str = '', fmt: str = 'bag', scheduler: str | None = None,
+                resume: bool = False) -> DatasetResult:
+    """Write one bag (or Parquet file) per case into ``out_dir`` plus the index.
 
     ``sweeps``: ``{name: [values]}`` or ``["name=v1,v2", ...]`` (CLI form).
-    Bad input (existing ``out_dir``, unknown parameter, invalid value) raises ``BagError`` /
-    ``ParameterError`` / ``ScenarioError`` before any case runs.
+    ``fmt``: ``'bag'`` or ``'parquet'`` (then also ``index.parquet``).
+    ``scheduler``: None (process pool of ``jobs``), ``'local'`` (Dask LocalCluster) or
+    ``'tcp://HOST:PORT'`` (a running Dask scheduler), see executors.py.
+    ``resume``: ``out_dir`` may exist; cases whose output is complete are skipped (their
+    rows are taken from the previous index), the others are run again.
+    Bad input (existing ``out_dir`` without resume, unknown parameter, invalid value) raises
+    ``BagError`` / ``ParameterError`` / ``ScenarioError`` before any case runs. The index is
+    rewritten as each case finishes; a failed case is a row with its one-line error.
     """
+    from .executors import run_cases
+
     out = Path(out_dir)
-    check_output_dir(out)
+    if fmt not in ('bag', 'parquet'):
+        raise BagError(f"--format {fmt!r}: expected bag or parquet")
+    if not (resume and out.is_dir()):
+        check_output_dir(out)
     if sweeps and not isinstance(sweeps, Mapping):
         parsed: dict[str, list[float]] = {}
         for text in sweeps:
@@ -220,43 +248,61 @@ def run_dataset(out_dir: Path | str, scenarios: Sequence[str] = ('paper',),
         raise BagError(f'--duration must be > 0 s (got {duration})')
     cases = build_cases(scenarios, sweeps, seed_list, base=base, duration=duration,
                         sample_rate_hz=sample_rate_hz, ground_truth=ground_truth, clock=clock,
-                        namespace=namespace)
+                        namespace=namespace, fmt=fmt)
     # validate every combination in this process (fast: no simulation)
     for case in cases:
         _validate(case)
-    out.mkdir(parents=True)
-    jobs = max(1, min(jobs or os.cpu_count() or 1, len(cases)))
+    out.mkdir(parents=True, exist_ok=resume)
+    previous = _previous_rows(out) if resume else {}
+    rows: dict[str, dict] = {}
+    todo = []
+    for case in cases:
+        if resume and case.complete(out):
+            rows[case.case_id] = previous.get(case.case_id) or {
+                'case_id': case.case_id, 'bag': case.bag_name, 'scenario': case.scenario,
+                'seed': case.seed, **case.sweep, 'status': 'ok'}
+        else:
+            leftover = out / case.bag_name
+            if resume and leftover.is_dir() and case.fmt == 'bag':
+                shutil.rmtree(leftover)          # an unfinished bag (no metadata.yaml)
+            todo.append(case)
+    jobs = max(1, min(jobs or os.cpu_count() or 1, max(1, len(todo))))
+    swept = list(sweeps or {})
     t0 = time.perf_counter()
-    rows: list[dict] = []
     bar = None
     if progress:
         from tqdm import tqdm
-        bar = tqdm(total=len(cases), unit='bag', desc=f'dataset {out.name}', dynamic_ncols=True)
-    try:
-        if jobs == 1:
-            for case in cases:
-                rows.append(run_case(case, str(out)))
-                if bar is not None:
-                    bar.update(1)
-        else:
-            import multiprocessing
+        bar = tqdm(total=len(cases), initial=len(cases) - len(todo), unit='case',
+                   desc=f'dataset {out.name}', dynamic_ncols=True)
 
-            ctx = multiprocessing.get_context('spawn')
-            with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
-                futures = [pool.submit(run_case, case, str(out)) for case in cases]
-                for fut in as_completed(futures):
-                    rows.append(fut.result())
-                    if bar is not None:
-                        bar.update(1)
-                        failed = sum(1 for r in rows if r['status'] != 'ok')
-                        if failed:
-                            bar.set_postfix(failed=failed)
+    def on_row(row):
+        rows[row['case_id']] = row
+        _write_index(out, sorted(rows.values(), key=lambda r: r['case_id']), swept,
+                     base or {}, command, fmt)
+        if bar is not None:
+            bar.update(1)
+            failed = sum(1 for r in rows.values() if r['status'] != 'ok')
+            if failed:
+                bar.set_postfix(failed=failed)
+
+    try:
+        run_cases(todo, str(out), jobs, scheduler, on_row)
     finally:
         if bar is not None:
             bar.close()
-    rows.sort(key=lambda r: r['case_id'])
-    _write_index(out, rows, list(sweeps or {}), base or {}, command)
-    return DatasetResult(out, rows, time.perf_counter() - t0)
+    ordered = sorted(rows.values(), key=lambda r: r['case_id'])
+    _write_index(out, ordered, swept, base or {}, command, fmt)
+    return DatasetResult(out, ordered, time.perf_counter() - t0)
+
+
+def _previous_rows(out: Path) -> dict:
+    import yaml
+
+    try:
+        doc = yaml.safe_load((out / 'index.yaml').read_text())
+        return {r['case_id']: r for r in doc.get('cases') or []}
+    except (OSError, yaml.YAMLError, AttributeError, KeyError, TypeError):
+        return {}
 
 
 def _validate(case: Case) -> None:
@@ -272,7 +318,7 @@ def _validate(case: Case) -> None:
 
 
 def _write_index(out: Path, rows: list[dict], swept: list[str], base: Mapping[str, Any],
-                 command: str) -> None:
+                 command: str, fmt: str = 'bag') -> None:
     import yaml
 
     columns = ['case_id', 'bag', 'scenario', 'seed', *swept,
@@ -284,7 +330,13 @@ def _write_index(out: Path, rows: list[dict], swept: list[str], base: Mapping[st
         w.writerows(rows)
     tmp.replace(out / 'index.csv')
     doc = {'command': command, 'swept': swept, 'base_parameters': dict(base),
-           'bag_format': 'rosbag2 v9, MCAP storage', 'cases': rows}
+           'bag_format': ('rosbag2 v9, MCAP storage' if fmt == 'bag'
+                          else 'Parquet, one file per case (see hydro_rig_sim/bags/parquet.py)'),
+           'cases': rows}
     tmp = out / 'index.yaml.tmp'
     tmp.write_text(yaml.safe_dump(doc, sort_keys=False))
     tmp.replace(out / 'index.yaml')
+    if fmt == 'parquet':
+        from .parquet import write_parquet_index
+
+        write_parquet_index(out / 'index.parquet', rows, columns)

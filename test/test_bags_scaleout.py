@@ -1,0 +1,122 @@
+"""
+Datasets on Dask (a scheduler and a worker started here on loopback), resume, Parquet cases.
+"""
+
+import csv
+import os
+from pathlib import Path
+import socket
+import subprocess
+import sys
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+from rosbags.rosbag2 import Reader
+
+from hydro_rig_sim.bags.dataset import run_dataset
+from hydro_rig_sim.bags.offline import make_emulator
+from hydro_rig_sim.bags.storage import BagError
+
+BIN = Path(sys.executable).parent
+
+
+def _free_port():
+    with socket.socket() as s:
+        s.bind(('127.0.0.1', 0))
+        return s.getsockname()[1]
+
+
+def _index(out):
+    with open(out / 'index.csv') as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.fixture(scope='module')
+def dask_cluster(tmp_path_factory):
+    """`dask scheduler` + one `dask worker` as subprocesses, loopback only."""
+    from distributed import Client
+
+    port = _free_port()
+    address = f'tcp://127.0.0.1:{port}'
+    logs = tmp_path_factory.mktemp('dask')
+    env = dict(os.environ, PYTHONUNBUFFERED='1')
+    procs = [subprocess.Popen([str(BIN / 'dask'), 'scheduler', '--host', '127.0.0.1',
+                               '--port', str(port), '--no-dashboard',
+                               '--dashboard-address', '127.0.0.1:0'],
+                              stdout=open(logs / 'scheduler.log', 'w'), stderr=subprocess.STDOUT,
+                              env=env)]
+    procs.append(subprocess.Popen([str(BIN / 'dask'), 'worker', address, '--host', '127.0.0.1',
+                                   '--nworkers', '1', '--nthreads', '1', '--no-dashboard',
+                                   '--dashboard-address', '127.0.0.1:0'],
+                                  stdout=open(logs / 'worker.log', 'w'),
+                                  stderr=subprocess.STDOUT, env=env))
+    try:
+        with Client(address, timeout=60) as client:
+            client.wait_for_workers(1, timeout=120)
+        yield address
+    finally:
+        for p in procs[::-1]:
+            p.terminate()
+        for p in procs:
+            try:
+                p.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                p.kill()
+
+
+def test_sweep_through_a_dask_scheduler_and_resume(dask_cluster, tmp_path):
+    out = tmp_path / 'ds'
+    res = run_dataset(out, ['paper'], {'beta': [0.3, 0.6]}, [0, 1], duration=0.1,
+                      scheduler=dask_cluster, progress=False)
+    rows = _index(out)
+    assert [r['case_id'] for r in rows] == [f'case_{i:04d}' for i in range(4)]
+    assert all(r['status'] == 'ok' for r in rows) and not res.failed
+    for r in rows:
+        with Reader(out / r['bag']) as reader:
+            assert reader.message_count == int(r['messages']) == 100 * 12
+    # resume: case 1 unfinished (no metadata.yaml), case 2 blocked by a file -> one-line error
+    (out / 'case_0001' / 'metadata.yaml').unlink()
+    blocked = out / 'case_0002'
+    for item in blocked.iterdir():
+        item.unlink()
+    blocked.rmdir()
+    blocked.write_text('not a bag')
+    stamp = (out / 'case_0000' / 'case_0000_0.mcap').stat().st_mtime_ns
+    res = run_dataset(out, ['paper'], {'beta': [0.3, 0.6]}, [0, 1], duration=0.1,
+                      scheduler=dask_cluster, progress=False, resume=True)
+    rows = {r['case_id']: r for r in _index(out)}
+    assert (out / 'case_0000' / 'case_0000_0.mcap').stat().st_mtime_ns == stamp   # skipped
+    assert rows['case_0001']['status'] == 'ok' and (out / 'case_0001' / 'metadata.yaml').exists()
+    status = rows['case_0002']['status']
+    assert status.startswith('failed: BagError: ') and 'exists' in status and '\n' not in status
+    assert rows['case_0003']['status'] == 'ok' and len(res.failed) == 1
+
+
+def test_local_cluster_parquet_dataset(tmp_path):
+    out = tmp_path / 'pq'
+    run_dataset(out, ['paper'], None, [0, 1], duration=0.2, fmt='parquet', scheduler='local',
+                jobs=1, progress=False)
+    index = pq.read_table(out / 'index.parquet').to_pylist()
+    assert [r['bag'] for r in index] == ['case_0000.parquet', 'case_0001.parquet']
+    assert all(r['status'] == 'ok' for r in index)
+    table = pq.read_table(out / 'case_0001.parquet')
+    cols = table.column_names
+    assert cols[:9] == ['t', 'x', 'v', 'p_a', 'p_b', 'q_a', 'q_b', 'p_prv', 'u_bdcv']
+    assert {f'sensor_{n}' for n in ('p_a', 'p_b', 'p_prv', 'q_a', 'q_b')} <= set(cols)
+    assert table.num_rows == 201
+    # the same numbers as the emulator's ticks with seed 1
+    emu = make_emulator('paper', 1)
+    ticks = [emu.tick() for _ in range(200)]
+    data = table.to_pydict()
+    assert data['sensor_q_a'][0] is None and data['prv_setpoint'][0] is None
+    assert data['sensor_q_a'][1:] == [s.sensors['q_a'] for s in ticks]
+    assert np.array_equal(data['p_a'][1:], [s.truth['p_a'] for s in ticks])
+    assert data['t'][200] == pytest.approx(0.2) and data['x'][0] == 0.2
+
+
+def test_bad_scheduler_and_format_are_one_line_errors(tmp_path):
+    with pytest.raises(BagError, match='--format'):
+        run_dataset(tmp_path / 'a', fmt='csv', progress=False)
+    with pytest.raises(BagError, match='--scheduler'):
+        run_dataset(tmp_path / 'b', duration=0.01, scheduler='nowhere:1', progress=False)
