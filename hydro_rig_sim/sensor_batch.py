@@ -53,7 +53,7 @@ def _saturate_quantize(v: np.ndarray, p: SensorParameters) -> np.ndarray:
 def sample_run(params_by_name: Mapping[str, SensorParameters], tick_rate_hz: float, seed: int,
                truth: Mapping[str, np.ndarray]) -> dict:
     """
-    Readings of every sensor for ticks 1..n of a run.
+    Compute the readings of every sensor for ticks 1..n of a run.
 
     ``truth[name]`` holds the sensor's input at ticks 1..n (index 0 = tick 1). Returns
     ``{name: (due, readings)}``: ``due`` the 0-based indices of the ticks whose sample is due

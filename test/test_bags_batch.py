@@ -14,15 +14,14 @@ import shutil
 import subprocess
 import sys
 
+from hydro_rig_sim.bags.offline import make_emulator, write_offline_bag
+from hydro_rig_sim.bags.storage import BagError
+from hydro_rig_sim.sensors import default_sensor_parameters
 from mcap.reader import make_reader
 import numpy as np
 import pytest
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import get_typestore, Stores
-
-from hydro_rig_sim.bags.offline import make_emulator, write_offline_bag
-from hydro_rig_sim.bags.storage import BagError
-from hydro_rig_sim.sensors import default_sensor_parameters
 
 TS = get_typestore(Stores.ROS2_JAZZY)
 ROOT = Path(__file__).resolve().parents[1]

@@ -1,6 +1,4 @@
-"""
-Datasets on Dask (a scheduler and a worker started here on loopback), resume, Parquet cases.
-"""
+"""Datasets on Dask (a scheduler and a worker started here on loopback), resume, Parquet."""
 
 import csv
 import os
@@ -9,14 +7,13 @@ import socket
 import subprocess
 import sys
 
+from hydro_rig_sim.bags.dataset import run_dataset
+from hydro_rig_sim.bags.offline import make_emulator
+from hydro_rig_sim.bags.storage import BagError
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
 from rosbags.rosbag2 import Reader
-
-from hydro_rig_sim.bags.dataset import run_dataset
-from hydro_rig_sim.bags.offline import make_emulator
-from hydro_rig_sim.bags.storage import BagError
 
 BIN = Path(sys.executable).parent
 

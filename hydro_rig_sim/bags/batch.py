@@ -21,18 +21,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hydro_rig_sim.errors import ModelDivergedError
-from hydro_rig_sim.model.integrator import EVENT_COLUMNS, OK, run_samples, SAMPLE_COLUMNS
-from hydro_rig_sim.model.plant import Coefficients
-from hydro_rig_sim.sensor_batch import sample_run
-
 from .mcap_bulk import MESSAGE_HEADER, Stream
+from ..errors import ModelDivergedError
+from ..model.integrator import EVENT_COLUMNS, OK, run_samples, SAMPLE_COLUMNS
+from ..model.plant import Coefficients
+from ..sensor_batch import sample_run
 
 _NS = 1_000_000_000
 # Columns of integrator.write_sample.
 COLUMNS = ('t', 'x', 'v', 'p_a', 'p_b', 'q_a', 'q_b', 'p_prv', 'spool', 'contact')
-TRUTH_COLUMN = {name: COLUMNS.index(name) for name in ('x', 'v', 'p_a', 'p_b', 'q_a', 'q_b',
-                                                         'p_prv')}
+TRUTH_COLUMN = {name: COLUMNS.index(name)
+                for name in ('x', 'v', 'p_a', 'p_b', 'q_a', 'q_b', 'p_prv')}
 
 
 @dataclass
@@ -150,9 +149,9 @@ def _fields(size: int, kind: str, stamps: np.ndarray, values: dict) -> dict:
 def build_streams(run: RunArrays, channel_ids: dict, ambient: float, ground_truth: bool,
                   clock: bool) -> tuple[list, list]:
     """Streams of every topic (relative name -> id in channel_ids) and their topic names."""
-    from hydro_rig_sim.ros.messages import clock_serialized, tick_messages_serialized
-    from hydro_rig_sim.ros.topics import (FLOW_NAMES, GROUND_TRUTH_TOPICS, PISTON_TOPIC,
-                                          PRESSURE_NAMES, SENSOR_TOPICS)
+    from ..ros.messages import clock_serialized, tick_messages_serialized
+    from ..ros.topics import (FLOW_NAMES, GROUND_TRUTH_TOPICS, PISTON_TOPIC, PRESSURE_NAMES,
+                              SENSOR_TOPICS)
 
     n = len(run.stamps_ns)
     every = np.arange(n)

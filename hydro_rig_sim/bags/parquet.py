@@ -30,7 +30,7 @@ CSV_COLUMNS = ('t', 'x', 'v', 'p_a', 'p_b', 'q_a', 'q_b', 'p_prv', 'u_bdcv')
 
 
 def case_table(emu, n_ticks: int):
-    """The pyarrow Table of one case (see the module doc)."""
+    """Build the pyarrow Table of one case (see the module doc)."""
     import pyarrow as pa
 
     if unsupported_reason(emu, False) is None:
@@ -67,8 +67,8 @@ def case_table(emu, n_ticks: int):
 
 
 def _tick_arrays(emu, n_ticks):
-    """The same arrays from the emulator's tick loop (cases the batch path does not cover)."""
-    from hydro_rig_sim.model.plant import Contact
+    """Collect the same arrays from the emulator's tick loop (cases batch does not cover)."""
+    from ..model.plant import Contact
 
     samples = np.zeros((n_ticks + 1, len(COLUMNS)))
     force = np.zeros(n_ticks + 1)
@@ -98,7 +98,7 @@ def _tick_arrays(emu, n_ticks):
 
 
 def _next_commands(emu):
-    """The commands the next tick will apply (the emulator's rule, without ticking)."""
+    """Return the commands the next tick will apply (the emulator's rule, no tick)."""
     t0 = emu.t
     sources = emu.command_sources
     prv = emu.scenario.prv_setpoint.at(t0) if sources['prv'] == 'scenario' else emu.prv_setpoint
@@ -124,7 +124,7 @@ def write_parquet_case(path: Path | str, emu, duration: float, metadata: dict | 
 
 
 def write_parquet_index(path: Path, rows: list, columns: list) -> None:
-    """The dataset index as Parquet (one row per case, the columns of index.csv)."""
+    """Write the dataset index as Parquet (one row per case, the columns of index.csv)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 

@@ -1,4 +1,5 @@
-"""Fixed-step integrator for the hybrid plant: a W-method with impact events.
+"""
+Fixed-step integrator for the hybrid plant: a W-method with impact events.
 
 Step: ROS2, the two-stage Rosenbrock-W method of Verwer et al. (1999),
     W k1 = f(y_n),  W k2 = f(y_n + h k1) - 2 k1,  y_n+1 = y_n + h (3/2 k1 + 1/2 k2),
@@ -69,7 +70,8 @@ _META_VALID, _META_H, _META_KEY, _META_GAMMA = 0, 1, 2, 3
 
 @njit(cache=True)
 def new_workspace():
-    """Scratch of one integration: state-sized vectors and the frozen, factorised W.
+    """
+    Scratch of one integration: state-sized vectors and the frozen, factorised W.
 
     W (row W as N x N, after the LU also in CSR form: rows LP/LJ/LV and UP/UJ/UV, DINV)
     is reused while the step size, the sparsity pattern (contact, cavitation, ports) and,
@@ -217,7 +219,8 @@ def pushes_into_cap(y, contact, c):
 
 @njit(cache=True)
 def advance(y, contact, t, duration, p_set, u_cmd, c, dt_max, events, n_events):
-    """Integrate y (in place) over duration with constant commands.
+    """
+    Integrate y (in place) over duration with constant commands.
 
     Steps are dt_max or shorter so that they divide duration, split into substeps in the
     tanh zone of eq. (6) (break-away, reversal) and in the bounce train near a cap (see the
@@ -325,7 +328,8 @@ def write_sample(row, t, y, contact, c):
 
 @njit(cache=True)
 def run_samples(y, contact, period, p_set, u_cmd, c, dt_max, samples, events):
-    """Batch loop: sample k holds the state at t = k*period; commands k act on (k, k+1].
+    """
+    Batch loop: sample k holds the state at t = k*period; commands k act on (k, k+1].
 
     samples has len(p_set) + 1 rows of SAMPLE_COLUMNS. Returns (contact, n_events,
     status, rows_written).

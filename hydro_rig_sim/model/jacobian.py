@@ -1,4 +1,5 @@
-"""Approximate Jacobian of the plant for the W-method (linearisation of eqs. (1), (2), (5)).
+"""
+Approximate Jacobian of the plant for the W-method (linearisation of eqs. (1), (2), (5)).
 
 A W-method keeps its order for ANY matrix J, so J only has to capture what makes the
 system stiff; the rest may be left out:
@@ -25,7 +26,8 @@ from .plant import PA, PB, ports_open, QA, QB, S, V, X
 
 @njit(cache=True)
 def couplings(y, contact, c, jac):
-    """Fill jac (N_STATES x N_STATES) with J's off-diagonal oscillator entries (others 0).
+    """
+    Fill jac (N_STATES x N_STATES) with J's off-diagonal oscillator entries (others 0).
 
     The diagonal is plant.stiff_diagonal's; the integrator adds it.
     """
