@@ -1,9 +1,10 @@
 """Benchmark of the plant integrator on the paper scenario (prints, asserts nothing).
 
 Real-time factor = simulated seconds per wall second of the compiled batch loop
-(median of repeated runs, JIT compilation excluded), single thread. Accuracy
+(median of repeated runs, JIT compilation excluded), single thread; RTF CPU uses the
+process's CPU time instead (steadier on a shared machine). Accuracy
 against scipy Radau (rtol 1e-10) on the same equations, commands and events.
-Requirement (issue 2): RTF >= 50 with impact time within 0.5 ms, steady values
+Requirement (issue 2, raised by issue 9 to 200): RTF >= 50 with impact time within 0.5 ms, steady values
 within 0.5 %, P_A frequency within 1 %, P_A peak-to-peak 1 s after impact within 5 %.
 """
 from __future__ import annotations
@@ -68,24 +69,27 @@ def main() -> None:
           f"p-p(P_A, +1 s) {ref_summary['p2p_p_a_1s'] / 1e5:.4f} bar")
     print("steady (reference): " + ", ".join(f"{k} {v:.6g}" for k, v in ref_summary["steady"].items()))
     print()
-    header = f"{'dt [s]':>8} {'RTF median':>10} {'RTF min':>8}  " + "  ".join(
+    header = f"{'dt [s]':>8} {'RTF median':>10} {'RTF min':>8} {'RTF CPU':>8}  " + "  ".join(
         f"{name:>14}" for name in compare(ref_summary, ref_summary))
     print(header)
     for dt in steps:
         params = base.replace(dt=dt)
         simulate(scenario, params, 0.01)                 # compiled already; touch caches
-        walls = []
+        walls, cpus = [], []
         for _ in range(args.repeats):
-            start = time.perf_counter()
+            start, cpu = time.perf_counter(), time.process_time()
             result = simulate(scenario, params, args.duration)
             walls.append(time.perf_counter() - start)
+            cpus.append(time.process_time() - cpu)
         errors = compare(summary(result.t, result.columns, result.impacts), ref_summary)
         cells = []
         for name, err in errors.items():
             unit = f"{err * 1e3:.4f} ms" if name == "impact_time" else f"{err * 100:.4f} %"
             cells.append(f"{unit + (' ' if err <= limit_of(name) else '!'):>14}")
         rtf = [args.duration / w for w in walls]
-        print(f"{dt:8.1e} {statistics.median(rtf):10.1f} {min(rtf):8.1f}  " + "  ".join(cells))
+        rtf_cpu = args.duration / statistics.median(cpus)
+        print(f"{dt:8.1e} {statistics.median(rtf):10.1f} {min(rtf):8.1f} {rtf_cpu:8.1f}  "
+              + "  ".join(cells))
     print("\n'!' marks an error above the issue's limit: impact 0.5 ms, steady 0.5 %, "
           "frequency 1 %, peak-to-peak 5 %.")
 
