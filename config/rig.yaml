@@ -54,7 +54,7 @@
       p_prv_max: 6000000.0  # PRV setpoint range upper end (gauge) [Pa]; source: assumed: 60 bar adjustable range; live-changeable
       tau_spool: 0.005  # BDCV spool time constant (first-order lag) [s]; source: assumed: servo-proportional valve class; live-changeable
       spool_closed: 0.001  # spool opening abs(s) below which both BDCV ports are shut [-]; source: assumed: spool overlap, 0.1 % of stroke; live-changeable
-      dt: 0.0001  # integration step (W-method, fixed) [s]; source: numerical: see benchmarks/bench_model.py; read-only at run time
+      dt: 0.000125  # integration step (W-method, fixed) [s]; source: numerical: see benchmarks/bench_model.py; read-only at run time
     sensors:
       p_a:
         decimation: 1  # sensor p_a: a sample is output when tick_index % decimation == 0; integer >= 1 [ticks]; live-changeable

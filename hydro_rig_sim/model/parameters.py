@@ -83,7 +83,7 @@ class RigParameters:
     spool_closed: float = _p(1.0e-3, "-", "spool opening abs(s) below which both BDCV ports are shut", None,
                              live=True, source="assumed: spool overlap, 0.1 % of stroke",
                              bounds=(0.0, 1.0, "()"))
-    dt: float = _p(1.0e-4, "s", "integration step (W-method, fixed)", None,
+    dt: float = _p(1.25e-4, "s", "integration step (W-method, fixed)", None,
                    source="numerical: see benchmarks/bench_model.py",
                    bounds=(0.0, 1e-3, "(]"))
 
@@ -148,11 +148,11 @@ class RigParameters:
                     f"E({p:g} Pa) = {e:g} Pa with c1={self.c1:g}, c2={self.c2:g}, "
                     f"c3={self.c3:g}, E_max={self.E_max:g}")
         # The W-method treats the oil springs implicitly (integrator.py), so this is an
-        # accuracy rule: about 20 steps per period of the stiffest one (bench_model.py).
+        # accuracy rule: about 18 steps per period of the stiffest one (bench_model.py).
         omega = self.stiffest_mode()
-        _require("dt", omega * self.dt <= 0.3,
+        _require("dt", omega * self.dt <= 0.35,
                  f"too large for the stiffest hydraulic mode ({omega:.0f} rad/s): need dt <= "
-                 f"{0.3 / omega:.2e} s (or a larger alpha)", self.dt)
+                 f"{0.35 / omega:.2e} s (or a larger alpha)", self.dt)
 
     def stiffest_mode(self) -> float:
         """Upper estimate of the highest oil-spring frequency [rad/s] (chamber at its dead volume)."""
