@@ -117,3 +117,17 @@ def test_bad_scheduler_and_format_are_one_line_errors(tmp_path):
         run_dataset(tmp_path / 'a', fmt='csv', progress=False)
     with pytest.raises(BagError, match='--scheduler'):
         run_dataset(tmp_path / 'b', duration=0.01, scheduler='nowhere:1', progress=False)
+
+
+def test_cli_parquet_dataset_and_bad_scheduler(tmp_path):
+    out = tmp_path / 'cli_pq'
+    cmd = [sys.executable, '-m', 'hydro_rig_sim', 'simulate', '--scenario', 'paper',
+           '--duration', '0.05', '--bag', str(out), '--format', 'parquet', '--seeds', '0,1']
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert pq.read_table(out / 'case_0001.parquet').num_rows == 51
+    assert [r['status'] for r in _index(out)] == ['ok', 'ok']
+    bad = subprocess.run(cmd[:-4] + ['--bag', str(tmp_path / 'x'), '--scheduler', 'nowhere'],
+                         capture_output=True, text=True, timeout=300)
+    assert bad.returncode == 2 and bad.stderr.count('\n') == 1
+    assert bad.stderr.startswith('hydro_rig: error: --scheduler')

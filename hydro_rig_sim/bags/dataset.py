@@ -233,6 +233,8 @@ def run_dataset(out_dir: Path | str, scenarios: Sequence[str] = ('paper',),
     out = Path(out_dir)
     if fmt not in ('bag', 'parquet'):
         raise BagError(f"--format {fmt!r}: expected bag or parquet")
+    if scheduler and scheduler != 'local' and not scheduler.startswith(('tcp://', 'tls://')):
+        raise BagError(f'--scheduler {scheduler!r}: expected local or tcp://HOST:PORT')
     if not (resume and out.is_dir()):
         check_output_dir(out)
     if sweeps and not isinstance(sweeps, Mapping):

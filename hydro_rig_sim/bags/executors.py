@@ -64,8 +64,6 @@ def _run_dask(cases, out, jobs, scheduler, on_row, run_case) -> None:
                                    host='127.0.0.1', dashboard_address=None)
             client = Client(cluster)
         else:
-            if not scheduler.startswith(('tcp://', 'tls://', 'inproc://')):
-                raise BagError(f'--scheduler {scheduler!r}: expected local or tcp://HOST:PORT')
             try:
                 client = Client(scheduler, timeout=30)
             except OSError as err:
