@@ -88,7 +88,7 @@ def main() -> None:
             cells.append(f"{unit + (' ' if err <= limit_of(name) else '!'):>14}")
         rtf = [args.duration / w for w in walls]
         rtf_cpu = args.duration / statistics.median(cpus)
-        print(f"{dt:8.1e} {statistics.median(rtf):10.1f} {min(rtf):8.1f} {rtf_cpu:8.1f}  "
+        print(f"{dt:8.3g} {statistics.median(rtf):10.1f} {min(rtf):8.1f} {rtf_cpu:8.1f}  "
               + "  ".join(cells))
     print("\n'!' marks an error above the issue's limit: impact 0.5 ms, steady 0.5 %, "
           "frequency 1 %, peak-to-peak 5 %.")
