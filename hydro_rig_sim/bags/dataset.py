@@ -54,7 +54,7 @@ class Case:
         return self.case_id if self.fmt == 'bag' else f'{self.case_id}.parquet'
 
     def complete(self, out_root: Path) -> bool:
-        """Whether this case's output exists complete (bag: metadata.yaml; Parquet: file)."""
+        """Return whether the output of this case is finished: a bag with metadata.yaml, a file."""
         path = Path(out_root) / self.bag_name
         return (path / 'metadata.yaml').is_file() if self.fmt == 'bag' else path.is_file()
 
@@ -232,7 +232,7 @@ def run_dataset(out_dir: Path | str, scenarios: Sequence[str] = ('paper',),
 
     out = Path(out_dir)
     if fmt not in ('bag', 'parquet'):
-        raise BagError(f"--format {fmt!r}: expected bag or parquet")
+        raise BagError(f'--format {fmt!r}: expected bag or parquet')
     if scheduler and scheduler != 'local' and not scheduler.startswith(('tcp://', 'tls://')):
         raise BagError(f'--scheduler {scheduler!r}: expected local or tcp://HOST:PORT')
     if not (resume and out.is_dir()):
