@@ -62,7 +62,7 @@
       p_prv_max: 6000000.0  # PRV setpoint range upper end (gauge) [Pa]; source: assumed: 60 bar adjustable range; live-changeable
       tau_spool: 0.005  # BDCV spool time constant (first-order lag) [s]; source: assumed: servo-proportional valve class; live-changeable
       spool_closed: 0.001  # spool opening abs(s) below which both BDCV ports are shut [-]; source: assumed: spool overlap, 0.1 % of stroke; live-changeable
-      dt: 2.0e-05  # integration step (W-method, fixed) [s]; source: numerical: see benchmarks/bench_model.py; read-only at run time
+      dt: 0.000125  # integration step (W-method, fixed) [s]; source: numerical: see benchmarks/bench_model.py; read-only at run time
       air_fraction: 0.0  # entrained free-air volume fraction V_g/(V_g+V_l) at atmospheric pressure, mixed into eq. (3)'s E(P) in every volume; 0 = the paper's model [-]; source: assumed; liquid-gas mixture of Simscape's Hydraulic Fluid block / Jelali & Kroll (2003) sec. 3.1; read-only at run time
       air_polytropic_index: 1.4  # polytropic index n of the entrained air (1 isothermal, 1.4 adiabatic) [-]; source: assumed: adiabatic, the oscillations are fast (tens of Hz); read-only at run time
       prv_model: 0.0  # PRV model: 0 = lag (first-order lag of the setpoint, tau_prv), 1 = dynamic (spool mass-spring-damper, metering flow, outlet volume; ROS prv.model: lag or dynamic) [-]; source: own; read-only at run time

@@ -98,9 +98,9 @@ class RigParameters:
     spool_closed: float = _p(1.0e-3, "-", "spool opening abs(s) below which both BDCV ports are shut", None,
                              live=True, source="assumed: spool overlap, 0.1 % of stroke",
                              bounds=(1e-6, 0.5, "[]"))
-    dt: float = _p(2.0e-5, "s", "integration step (W-method, fixed)", None,
+    dt: float = _p(1.25e-4, "s", "integration step (W-method, fixed)", None,
                    source="numerical: see benchmarks/bench_model.py",
-                   bounds=(1e-6, 1e-4, "[]"))
+                   bounds=(1e-6, 1e-3, "[]"))
 
 
     # --- issue 10: entrained air, dynamic PRV (appended; see README "The model") ----
@@ -231,11 +231,12 @@ class RigParameters:
                  "must be 0 (lag) or 1 (dynamic)", self.prv_model)
         _require("P_v", self.air_fraction == 0.0 or self.P_v > -ATMOSPHERIC_PRESSURE,
                  "must be above -1 atm (absolute 0) with entrained air", self.P_v)
-        # Explicit treatment of the oil springs needs omega*dt small (see integrator.py).
+        # The W-method treats the oil springs implicitly (integrator.py), so this is an
+        # accuracy rule: about 18 steps per period of the stiffest one (bench_model.py).
         omega = self.stiffest_mode()
-        _require("dt", omega * self.dt <= 0.1,
+        _require("dt", omega * self.dt <= 0.35,
                  f"too large for the stiffest hydraulic mode ({omega:.3g} rad/s): need dt <= "
-                 f"{0.1 / omega:.3g} s (or a larger alpha, m or l_A/l_B)", self.dt)
+                 f"{0.35 / omega:.3g} s (or a larger alpha, m or l_A/l_B)", self.dt)
 
     def stiffest_mode(self) -> float:
         """Upper estimate of the highest oil-spring frequency [rad/s] (chamber at its dead volume)."""
