@@ -10,4 +10,4 @@
       prv_damping: 400.0  # lightly damped spool: the PRV feeds the post-impact oscillation (limit cycle) [N s/m]
       prv_mass: 0.3  # heavier armature (NG10 solenoid class): spool resonance below the line mode [kg]
       air_fraction: 0.008  # entrained free air, 0.8 % by volume at 1 atm (0.15 % at 10 bar) [-]
-      dt: 2.0e-5  # the dynamic PRV's outlet volume against line A is stiffer than the default step allows (validate: need dt <= 1.06e-4 s); the preset was checked at 20 us against 5 us [s]
+      dt: 1.0e-4  # the dynamic PRV's outlet volume against line A is the stiffest mode (validate: dt <= 1.06e-4 s); checked against dt/4 in test_lab_physics [s]

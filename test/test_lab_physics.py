@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 
 P = RigParameters.defaults()
-DYNAMIC = P.replace(prv_model=1)
+DYNAMIC = P.replace(prv_model=1, dt=1e-4)    # the dynamic PRV's stiffest mode needs <= 1.06e-4
 LIGHTLY_DAMPED = DYNAMIC.replace(prv_damping=400.0, prv_mass=0.3)    # README 'Dynamic PRV'
 BAR = 1e5
 
@@ -64,11 +64,16 @@ def test_paper_figures_unchanged_with_the_defaults():
     assert s['steady']['q_b'] * 6e4 == pytest.approx(10.66, abs=0.005)
     assert s['frequency_p_a'] == pytest.approx(52.6, abs=0.05)
     assert s['p2p_p_a_1s'] / BAR == pytest.approx(9.03, abs=0.01)
-    # ... and a run of the code before issue 10 (commit 5ccdc89), to rounding.
-    assert s['impact_time'] == pytest.approx(0.9209416281741358, rel=1e-9)
-    assert s['frequency_p_a'] == pytest.approx(52.61610891669361, rel=1e-9)
-    assert s['p2p_p_a_1s'] == pytest.approx(902479.2653585451, rel=1e-9)
-    assert s['steady']['p_a'] == pytest.approx(1040959.3654526311, rel=1e-9)
+    # ... and a run of the code before issue 10 (commit 5ccdc89, dt 20 us), within the
+    # accuracy bars of issue 2 (the integrator and its default step changed since: issue 9).
+    assert s['impact_time'] == pytest.approx(0.9209416281741358, abs=5e-4)
+    assert s['frequency_p_a'] == pytest.approx(52.61610891669361, rel=0.01)
+    assert s['p2p_p_a_1s'] == pytest.approx(902479.2653585451, rel=0.05)
+    assert s['steady']['p_a'] == pytest.approx(1040959.3654526311, rel=0.005)
+    # With the lag PRV and no air the new terms are exactly inert: prv_model = 0 explicitly
+    # and an explicit zero air fraction give the same run to the bit.
+    r0 = simulate(load_scenario('paper'), P.replace(prv_model=0, air_fraction=0.0), duration=2.2)
+    assert all(np.array_equal(r0.columns[k], r.columns[k]) for k in r.columns)
     assert np.all(r.columns['p_prv'][1:] < 1.1e6)     # the lag: no overshoot, no oscillation
 
 
@@ -218,13 +223,13 @@ def test_bad_prv_model_in_a_parameter_file_is_a_one_line_error(tmp_path):
 
 def test_lab_preset_figures_converge_with_the_step():
     """
-    Compare the W-method at the default dt with dt / 4.
+    Compare the W-method at the preset's dt with dt / 4.
 
     The Radau reference is impractically slow with the spool's end stops and edge switch
     (README 'Dynamic PRV').
     """
     params = load_parameters('config/lab.yaml')
-    runs = [summary(*_run(params.replace(dt=dt))) for dt in (2e-5, 5e-6)]
+    runs = [summary(*_run(params.replace(dt=dt))) for dt in (params.dt, params.dt / 4)]
     coarse, fine = runs
     assert coarse['impact_time'] == pytest.approx(fine['impact_time'], abs=1e-4)
     assert coarse['frequency_p_a'] == pytest.approx(fine['frequency_p_a'], rel=0.005)

@@ -7,7 +7,7 @@ Also the vectorised command profiles of the batch path against Profile.at.
 import math
 
 from hydro_rig_sim.bags.batch import _profile_values
-from hydro_rig_sim.scenarios.scenario import Profile
+from hydro_rig_sim.scenarios.profiles import Profile
 from hydro_rig_sim.sensor_batch import sample_run
 from hydro_rig_sim.sensors import default_sensor_parameters, SensorBank, SensorParameters
 from hypothesis import given, settings, strategies as st

@@ -18,10 +18,20 @@ system stiff; the rest may be left out:
   (a cavitating chamber, state below P_v, has a constant physical pressure: its pressure
   columns are 0); E is the plant's modulus (eq. (3) with any entrained air). Left out: the slow
   dependence of E on P and of the volumes on x.
+* with the dynamic PRV (prv.py), the outlet volume V_o against the line it feeds, and the
+  spool loop (eqs. P1-P3):
+
+      d(dP_s/dt)/dQ_A = -E_s / V_o (forward; reversed: d/dQ_B = +E_s / V_o)
+      d(dQ_A/dt)/dP_s =  A_i / (rho l_A) (forward; reversed: d(dQ_B/dt)/dP_s = -A_i/(rho l_B))
+      d(dP_s/dt)/dx_v =  E_s / V_o C_q w sqrt(2/rho) shape(dp)   (inside the stops)
+      d(dv_v/dt)/dP_s = -A_v / m_v      d(dv_v/dt)/dx_v = -k_v / m_v      d(dx_v/dt)/dv_v = 1
 """
+import math
+
 from numba import njit
 
-from .plant import modulus, PA, PB, ports_open, QA, QB, S, V, X
+from .plant import modulus, PA, PB, ports_open, PS, QA, QB, S, supply_pressure, V, VV, X, XV
+from .prv import edge_drop, edge_flow_shape
 
 
 @njit(cache=True)
@@ -55,6 +65,28 @@ def couplings(y, contact, c, jac):
             jac[QA, PA] = -c.A_i / (c.rho * c.l_A)
         if not cav_b:
             jac[QB, PB] = c.A_i / (c.rho * c.l_B)
+    if c.prv_model != 0.0:
+        _prv_couplings(y, c, jac)
+
+
+@njit(cache=True)
+def _prv_couplings(y, c, jac):
+    """The dynamic PRV's entries of J (see the module docstring)."""
+    p_s = supply_pressure(y, c)
+    k_s = modulus(p_s, c) / c.prv_volume
+    if ports_open(y[S], c):
+        if y[S] >= 0.0:
+            jac[PS, QA] = -k_s
+            jac[QA, PS] = c.A_i / (c.rho * c.l_A)
+        else:
+            jac[PS, QB] = k_s
+            jac[QB, PS] = -c.A_i / (c.rho * c.l_B)
+    if abs(y[XV]) < c.prv_x_max:
+        jac[PS, XV] = k_s * c.prv_c_q * c.prv_width * math.sqrt(2.0 / c.rho) * edge_flow_shape(
+            edge_drop(y[XV], p_s, c.prv_p_in, c.P_t), c.prv_dp_laminar)
+    jac[XV, VV] = 1.0
+    jac[VV, PS] = -c.prv_area / c.prv_mass
+    jac[VV, XV] = -c.prv_spring / c.prv_mass
 
 
 @njit(cache=True)
@@ -67,4 +99,10 @@ def structure_key(y, contact, c):
         key += 8
     if ports_open(y[S], c):
         key += 16
+    if c.prv_model != 0.0:
+        key += 32
+        if y[S] < 0.0:
+            key += 64
+        if abs(y[XV]) < c.prv_x_max:
+            key += 128
     return key
