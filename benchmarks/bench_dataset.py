@@ -22,8 +22,8 @@ from hydro_rig_sim.bags.dataset import run_dataset
 def main() -> None:
     """Print cases/min for 1 and 2 workers, process pool and Dask, and the ratios."""
     parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
-    parser.add_argument('--cases', type=int, default=12)
-    parser.add_argument('--duration', type=float, default=3.0, help='simulated s per case')
+    parser.add_argument('--cases', type=int, default=24)
+    parser.add_argument('--duration', type=float, default=30.0, help='simulated s per case')
     args = parser.parse_args()
     print(f'# bench_dataset  {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC'
           f'  {platform.machine()}  {os.cpu_count()} cores  load {os.getloadavg()[0]:.1f}  '
