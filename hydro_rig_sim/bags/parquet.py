@@ -24,9 +24,9 @@ import time
 
 import numpy as np
 
-from .batch import COLUMNS, run_arrays, unsupported_reason
+from hydro_rig_sim.simulation import CSV_COLUMNS
 
-CSV_COLUMNS = ('t', 'x', 'v', 'p_a', 'p_b', 'q_a', 'q_b', 'p_prv', 'u_bdcv')
+from .batch import COLUMNS, run_arrays, unsupported_reason
 
 
 def case_table(emu, n_ticks: int):
@@ -79,7 +79,9 @@ def _tick_arrays(emu, n_ticks):
     force[0] = emu.rig.net_force
     p_set, u_cmd = np.zeros(n_ticks), np.zeros(n_ticks)
     sensors = {name: ([], []) for name in emu.sensors.names}
-    faults: dict = {}
+    faults = {st.id: np.zeros(n_ticks + 1, dtype=np.int8) for st in emu.fault_status()}
+    for st in emu.fault_status():       # sample 0: the schedule at t = 0
+        faults[st.id][0] = int(st.active)
     for k in range(1, n_ticks + 1):
         p_set[k - 1], u_cmd[k - 1] = _next_commands(emu)
         s = emu.tick()
@@ -91,8 +93,8 @@ def _tick_arrays(emu, n_ticks):
             if value is not None:
                 sensors[name][0].append(k)
                 sensors[name][1].append(value)
-        for fault_id, active in (getattr(s, 'faults', None) or {}).items():
-            faults.setdefault(fault_id, np.zeros(n_ticks + 1, dtype=np.int8))[k] = int(active)
+        for status in emu.fault_status():      # the schedule at this sample instant
+            faults[status.id][k] = int(status.active)
     sensors = {n: (np.array(r, dtype=np.int64), np.array(v)) for n, (r, v) in sensors.items()}
     return samples, force, p_set, u_cmd, sensors, faults
 
