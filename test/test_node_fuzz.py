@@ -41,6 +41,8 @@ def node(ctx):
 
 
 def _value_strategy(spec, descriptor):
+    if isinstance(spec.default, (str, list)):   # names and topic lists: their own tests
+        return st.just(spec.default)
     if isinstance(spec.default, bool):
         return st.booleans()
     if isinstance(spec.default, int):
@@ -128,7 +130,8 @@ def start_up_args(draw):
     args = ['sample_rate_hz:=' + repr(draw(st.sampled_from(SAMPLE_RATES)))]
     for name in probe:
         spec = specs[name]
-        if name in ('sample_rate_hz', 'scenario', 'publish_clock', 'real_time_factor'):
+        if name in ('sample_rate_hz', 'scenario', 'publish_clock', 'real_time_factor') or \
+                name.startswith(('foxglove.', 'lockstep')):   # servers and modes: own tests
             continue
         value = draw(_value_strategy(spec, P.descriptor(spec)))
         text = ('true' if value else 'false') if isinstance(value, bool) else repr(value)

@@ -22,6 +22,7 @@ from hydro_rig_sim.constants import ATMOSPHERIC_PRESSURE
 from hydro_rig_sim.errors import ParameterError
 from hydro_rig_sim.model import RigParameters
 from hydro_rig_sim.sensors import default_sensor_parameters, SensorParameters
+from hydro_rig_sim.sensors.parameters import sensor_kind
 
 from .topics import SENSOR_NAMES
 
@@ -29,15 +30,9 @@ PLANT_PREFIX = 'plant.'
 SENSOR_PREFIX = 'sensors.'
 INF = math.inf
 
-# ROS-side ranges of the plant parameters come from RigParameters.ranges() (descriptor
-# FloatingPointRange, inclusive ends); RigParameters.validate() stays the authority
-# (open ends such as "> 0", cross-field rules).
-_SENSOR_RANGES: Dict[str, Tuple[float, float]] = {
-    'noise_sigma': (0.0, INF),
-    'quantization': (0.0, INF),
-    'bandwidth_hz': (0.0, INF),
-}
-DECIMATION_MAX = 1_000_000
+# ROS-side ranges come from the fields' declared bounds: RigParameters.ranges() and
+# SensorParameters.ranges(kind) (descriptor ranges, inclusive ends); validate() stays the
+# authority (open ends such as "> 0", span-relative and cross-field rules).
 #: Ambient pressure range [Pa] (Everest summit ~3.4e4 Pa; a pressurised room ~1.1e5 Pa).
 AMBIENT_PRESSURE_RANGE = (3.0e4, 1.2e5)
 #: Shortest status log period [s] (0 = off).
@@ -165,15 +160,17 @@ def _sensor_specs() -> List[ParamSpec]:
     specs = []
     for sensor in SENSOR_NAMES:
         values = defaults[sensor].as_dict()
+        ranges = SensorParameters.ranges(sensor_kind(sensor))
         signal_unit = 'Pa, gauge' if sensor.startswith('p_') else 'm^3/s'
         for field, unit, description in fields:
             if unit.startswith('signal unit'):
                 unit = signal_unit
             value = values[field]
+            low, high = ranges[field]
             if field == 'decimation':
-                value, rng = int(value), (1, DECIMATION_MAX)
+                value, rng = int(value), (int(low), int(high))
             else:
-                value, rng = float(value), _SENSOR_RANGES.get(field)
+                value, rng = float(value), (float(low), float(high))
             specs.append(ParamSpec(
                 f'{SENSOR_PREFIX}{sensor}.{field}', value,
                 f'sensor {sensor}: {description} [{unit}]; live-changeable', False, 'sensor',
