@@ -140,10 +140,10 @@ def run_once(args) -> dict:
 
     def diag_cb(msg):   # the node's tasks (emulator, commands, timing) as one dict
         values = {kv.key: kv.value for st in msg.status for kv in st.values}
-        if "real_time_factor" in values:
+        if 'real_time_factor' in values:
             diags.append((values, time.monotonic()))
-    sub_node.create_subscription(msg_class("diagnostic_msgs/msg/DiagnosticArray"),
-                                 "/diagnostics", diag_cb, 10)
+    sub_node.create_subscription(msg_class('diagnostic_msgs/msg/DiagnosticArray'),
+                                 '/diagnostics', diag_cb, 10)
 
     def spin_for(seconds):
         end = time.monotonic() + seconds
@@ -250,9 +250,9 @@ def print_table(results, args):
         ('float_count_mismatch', 'Float64 count diff (window edges, <=2)', '{:.0f}'),
     ]
     r0 = results[0]
-    print(f"hydro_rig node benchmark  {datetime.date.today().isoformat()}  "
+    print(f'hydro_rig node benchmark  {datetime.date.today().isoformat()}  '
           f"{platform.node()}  {os.cpu_count()} CPUs  rmw {r0['rmw']}  "
-          f"1 kHz, paper scenario, every topic on, {args.duration:g} s window, "
+          f'1 kHz, paper scenario, every topic on, {args.duration:g} s window, '
           f"subscriber: separate process ({r0['executor']}), "
           f"tick thread {r0['scheduling']}")
     head = f"{'metric':40s}" + ''.join(f"{'run ' + str(i + 1):>10s}" for i in range(len(results)))

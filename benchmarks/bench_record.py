@@ -24,34 +24,34 @@ from hydro_rig_sim.bags.recorder import Recorder
 from hydro_rig_sim.ros.topics import SAMPLE_HISTORY_DEPTH
 
 PERIOD_NS = 1_000_000
-RECORDING_QOS = Path(__file__).resolve().parents[1] / "config" / "recording.yaml"
+RECORDING_QOS = Path(__file__).resolve().parents[1] / 'config' / 'recording.yaml'
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--duration", type=float, default=60.0, help="recording length [s]")
-    parser.add_argument("--recording-qos", action="store_true",
-                        help="start the node with config/recording.yaml (publisher depth 5000)")
+    parser.add_argument('--duration', type=float, default=60.0, help='recording length [s]')
+    parser.add_argument('--recording-qos', action='store_true',
+                        help='start the node with config/recording.yaml (publisher depth 5000)')
     args = parser.parse_args()
-    overrides = ["--params-file", str(RECORDING_QOS)] if args.recording_qos else []
-    node = subprocess.Popen([sys.executable, "-m", "hydro_rig_sim.ros.node", "--ros-args",
-                             "-p", "scenario:=paper", *overrides], stdout=subprocess.DEVNULL,
+    overrides = ['--params-file', str(RECORDING_QOS)] if args.recording_qos else []
+    node = subprocess.Popen([sys.executable, '-m', 'hydro_rig_sim.ros.node', '--ros-args',
+                             '-p', 'scenario:=paper', *overrides], stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
     try:
         with tempfile.TemporaryDirectory() as tmp:
-            out = Path(tmp) / "bench"
+            out = Path(tmp) / 'bench'
             cpu0, wall0 = resource.getrusage(resource.RUSAGE_SELF), time.monotonic()
             result = Recorder(out, duration=args.duration, wait=60.0, progress=None).run()
             cpu1, wall1 = resource.getrusage(resource.RUSAGE_SELF), time.monotonic()
             cpu = (cpu1.ru_utime + cpu1.ru_stime - cpu0.ru_utime - cpu0.ru_stime) / (wall1 - wall0)
-            print(f"# bench_record  {datetime.date.today()}  1 kHz, paper scenario, all topics, "
-                  f"{args.duration:g} s, publisher depth {5000 if args.recording_qos else SAMPLE_HISTORY_DEPTH}, recorder CPU {100 * cpu:.0f} % of one core, "
-                  f"{result.bytes / 1e6:.1f} MB")
+            print(f'# bench_record  {datetime.date.today()}  1 kHz, paper scenario, all topics, '
+                  f'{args.duration:g} s, publisher depth {5000 if args.recording_qos else SAMPLE_HISTORY_DEPTH}, recorder CPU {100 * cpu:.0f} % of one core, '
+                  f'{result.bytes / 1e6:.1f} MB')
             print(format_continuity(bag_continuity(out, PERIOD_NS)))
     finally:
         node.send_signal(signal.SIGINT)
         node.wait(10)
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     main()

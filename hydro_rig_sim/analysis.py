@@ -8,7 +8,7 @@ FREQUENCY_WINDOW = (0.02, 1.0)   # s after the first impact
 PEAK_TO_PEAK_WINDOW = (1.0, 1.1)  # s after the first impact
 
 
-def steady_values(t, columns: dict, t_impact: float, names=("p_a", "p_b", "q_a", "q_b")) -> dict:
+def steady_values(t, columns: dict, t_impact: float, names=('p_a', 'p_b', 'q_a', 'q_b')) -> dict:
     """Means over [0.7, 0.95] x the first impact time: the steady stroke before the impact."""
     mask = (t >= STEADY_WINDOW[0] * t_impact) & (t <= STEADY_WINDOW[1] * t_impact)
     return {name: float(np.mean(columns[name][mask])) for name in names}
@@ -38,15 +38,15 @@ def peak_to_peak(t, signal, t_start: float, t_end: float) -> float:
 def summary(t, columns: dict, impacts) -> dict:
     """The paper-scenario figures: impact time, steady P/Q, P_A frequency and p-p after impact."""
     if not impacts:
-        return {"impact_time": None}
+        return {'impact_time': None}
     t_i = float(impacts[0].t)
-    result = {"impact_time": t_i, "impacts": len(impacts),
-              "steady": steady_values(t, columns, t_i)}
+    result = {'impact_time': t_i, 'impacts': len(impacts),
+              'steady': steady_values(t, columns, t_i)}
     if t[-1] >= t_i + FREQUENCY_WINDOW[1]:
-        result["frequency_p_a"] = dominant_frequency(t, columns["p_a"], t_i + FREQUENCY_WINDOW[0],
+        result['frequency_p_a'] = dominant_frequency(t, columns['p_a'], t_i + FREQUENCY_WINDOW[0],
                                                      t_i + FREQUENCY_WINDOW[1])
     if t[-1] >= t_i + PEAK_TO_PEAK_WINDOW[1]:
-        result["p2p_p_a_1s"] = peak_to_peak(t, columns["p_a"], t_i + PEAK_TO_PEAK_WINDOW[0],
+        result['p2p_p_a_1s'] = peak_to_peak(t, columns['p_a'], t_i + PEAK_TO_PEAK_WINDOW[0],
                                             t_i + PEAK_TO_PEAK_WINDOW[1])
     return result
 

@@ -100,7 +100,7 @@ def cmd_simulate(args) -> int:
             'several scenarios, --sweep and --seeds make a dataset: add --bag DIR')
     scenario = load_scenario(args.scenario[0])
     for warning in scenario.warnings + tuple(prv_range_warnings(scenario, params.p_prv_max)):
-        print(f"hydro_rig: warning: {warning}", file=sys.stderr)
+        print(f'hydro_rig: warning: {warning}', file=sys.stderr)
     for path in (args.csv, args.plot):
         if path and not Path(path).resolve().parent.is_dir():
             raise ParameterError(f'{path}: folder does not exist')

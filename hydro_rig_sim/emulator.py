@@ -16,7 +16,7 @@ from hydro_rig_sim.model.rig import default_initial_state
 from hydro_rig_sim.scenarios import Scenario
 from hydro_rig_sim.sensors import SensorBank, SensorParameters, default_sensor_parameters
 
-INPUTS = ("prv", "bdcv")
+INPUTS = ('prv', 'bdcv')
 
 
 @dataclass(frozen=True)
@@ -41,7 +41,7 @@ class RigEmulator:
                  scenario: Scenario | None = None,
                  initial_prv_setpoint: float = 0.0, initial_bdcv_command: float = 1.0):
         if not (math.isfinite(sample_rate_hz) and sample_rate_hz > 0):
-            raise ValueError(f"sample_rate_hz: must be > 0 (got {sample_rate_hz})")
+            raise ValueError(f'sample_rate_hz: must be > 0 (got {sample_rate_hz})')
         self.period_ns = round(1e9 / sample_rate_hz)
         self.period = self.period_ns * 1e-9
         self.scenario = scenario
@@ -50,37 +50,37 @@ class RigEmulator:
         self.rig = Rig(params, self._initial)
         self.sensors = SensorBank(sensor_params or default_sensor_parameters(), sample_rate_hz, seed)
         self._faults = FaultInjector(scenario.faults if scenario else (), seed, self.period_ns)
-        self._defaults = {"prv": float(initial_prv_setpoint), "bdcv": float(initial_bdcv_command)}
+        self._defaults = {'prv': float(initial_prv_setpoint), 'bdcv': float(initial_bdcv_command)}
         for name, value in self._defaults.items():
             reason = self._check(name, value)
             if reason:
-                raise ValueError(f"{name}.initial: {reason}")
+                raise ValueError(f'{name}.initial: {reason}')
         self.reset()
 
     # -- commands -------------------------------------------------------------
     def command_prv(self, value: float, received_at: float | None = None) -> str | None:
         """PRV outlet pressure setpoint [Pa gauge]; returns None or why it was changed/refused."""
-        return self._command("prv", value, received_at)
+        return self._command('prv', value, received_at)
 
     def command_bdcv(self, value: float, received_at: float | None = None) -> str | None:
         """BDCV spool command [-1, 1]; returns None or why it was changed/refused."""
-        return self._command("bdcv", value, received_at)
+        return self._command('bdcv', value, received_at)
 
     def _limits(self, name):
-        return (0.0, self.rig.params.p_prv_max) if name == "prv" else (-1.0, 1.0)
+        return (0.0, self.rig.params.p_prv_max) if name == 'prv' else (-1.0, 1.0)
 
     def _check(self, name, value):
         low, high = self._limits(name)
         if not math.isfinite(value):
-            return f"{value} is not finite: rejected, last valid command stays"
+            return f'{value} is not finite: rejected, last valid command stays'
         if not low <= value <= high:
-            return f"{value:g} outside [{low:g}, {high:g}]: clamped"
+            return f'{value:g} outside [{low:g}, {high:g}]: clamped'
         return None
 
     def _command(self, name, value, received_at):
         value = float(value)
         reason = self._check(name, value)
-        if reason and "rejected" in reason:
+        if reason and 'rejected' in reason:
             return reason
         low, high = self._limits(name)
         self._commands[name] = min(max(value, low), high)
@@ -91,17 +91,17 @@ class RigEmulator:
     @property
     def command_sources(self) -> dict:
         """Per input: 'scenario' (played profile), 'topic' (a command arrived) or 'default'."""
-        return {name: "scenario" if self._from_scenario[name]
-                else "topic" if self.last_command_time_s[name] is not None else "default"
+        return {name: 'scenario' if self._from_scenario[name]
+                else 'topic' if self.last_command_time_s[name] is not None else 'default'
                 for name in INPUTS}
 
     @property
     def prv_setpoint(self) -> float:
-        return self._commands["prv"]
+        return self._commands['prv']
 
     @property
     def bdcv_command(self) -> float:
-        return self._commands["bdcv"]
+        return self._commands['bdcv']
 
     # -- time -----------------------------------------------------------------
     @property
@@ -144,8 +144,8 @@ class RigEmulator:
         pf = self._faults.plant(t0)
         if pf != self._plant_faults:
             params = self.rig.params
-            terms = {"leak_ab": pf.internal_leakage, "leak_at": pf.external_leakage_a,
-                     "leak_bt": pf.external_leakage_b}
+            terms = {'leak_ab': pf.internal_leakage, 'leak_at': pf.external_leakage_a,
+                     'leak_bt': pf.external_leakage_b}
             if pf.friction != 1.0:
                 terms.update(c4=params.c4 * pf.friction, c5=params.c5 * pf.friction)
             self.rig.set_fault_terms(**terms)
@@ -167,19 +167,19 @@ class RigEmulator:
 
     def tick(self) -> TickSample:
         t0 = self.t
-        if self._from_scenario["prv"]:   # clamped as the batch path does (np.clip)
-            self._commands["prv"] = min(max(self.scenario.prv_setpoint.at(t0), 0.0),
+        if self._from_scenario['prv']:   # clamped as the batch path does (np.clip)
+            self._commands['prv'] = min(max(self.scenario.prv_setpoint.at(t0), 0.0),
                                         self.rig.params.p_prv_max)
-        if self._from_scenario["bdcv"]:
-            self._commands["bdcv"] = self.scenario.bdcv_command.at(t0)
-        p_set, u_cmd = self._commands["prv"], self._commands["bdcv"]
+        if self._from_scenario['bdcv']:
+            self._commands['bdcv'] = self.scenario.bdcv_command.at(t0)
+        p_set, u_cmd = self._commands['prv'], self._commands['bdcv']
         if self._faults.plant_faults:
             p_set, u_cmd = self._apply_plant_faults(t0, p_set, u_cmd)
         self.rig.advance(self.period, p_set, u_cmd)
         self.index += 1
         s = self.rig.state
-        truth = {"p_a": s.p_a, "p_b": s.p_b, "p_prv": s.p_prv, "q_a": s.q_a, "q_b": s.q_b,
-                 "x": s.x, "v": s.v, "force": self.rig.net_force, "contact": self.rig.contact}
+        truth = {'p_a': s.p_a, 'p_b': s.p_b, 'p_prv': s.p_prv, 'q_a': s.q_a, 'q_b': s.q_b,
+                 'x': s.x, 'v': s.v, 'force': self.rig.net_force, 'contact': self.rig.contact}
         readings = self.sensors.sample(self.index, truth)
         variances = {name: self.sensors.variance(name) for name in readings}
         stamp = self.index * self.period_ns

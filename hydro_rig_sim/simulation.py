@@ -20,7 +20,7 @@ from hydro_rig_sim.model.plant import Coefficients
 from hydro_rig_sim.model.rig import check_state
 from hydro_rig_sim.scenarios import Scenario
 
-CSV_COLUMNS = ("t", "x", "v", "p_a", "p_b", "q_a", "q_b", "p_prv", "u_bdcv")
+CSV_COLUMNS = ('t', 'x', 'v', 'p_a', 'p_b', 'q_a', 'q_b', 'p_prv', 'u_bdcv')
 MAX_IMPACTS = 100_000
 
 
@@ -39,16 +39,16 @@ def simulate(scenario: Scenario, params: RigParameters | None = None, duration: 
     params = params or RigParameters.defaults()
     duration = scenario.duration if duration is None else duration
     if not duration > 0 or not rate_hz > 0:
-        raise ValueError(f"duration and rate must be > 0 (got {duration}, {rate_hz})")
+        raise ValueError(f'duration and rate must be > 0 (got {duration}, {rate_hz})')
     n = int(round(duration * rate_hz))
     period = 1.0 / rate_hz
     times = np.arange(n + 1) * period
     stamps_s = np.arange(n + 1) * round(1e9 / rate_hz) * 1e-9     # as the emulator's stamps
-    labels = {f"fault_{f.id}": np.array([1 if f.active(t) else 0 for t in stamps_s],
+    labels = {f'fault_{f.id}': np.array([1 if f.active(t) else 0 for t in stamps_s],
                                         dtype=np.int8) for f in scenario.faults}
     initial = scenario.initial_state(params)
     check_state(initial, params)
-    if any(f.target == "plant" for f in scenario.faults):
+    if any(f.target == 'plant' for f in scenario.faults):
         return _simulate_ticks(scenario, params, n, rate_hz, times, labels)
     # Command instants exactly as RigEmulator.t computes them (one scalar rule, same bits).
     p_set, u_cmd = scenario.commands(np.arange(n) * round(1e9 / rate_hz) * 1e-9)
@@ -60,12 +60,12 @@ def simulate(scenario: Scenario, params: RigParameters | None = None, duration: 
     _, n_events, status, rows = run_samples(y, initial_contact(y, coeffs), period, p_set, u_cmd,
                                             coeffs, params.dt, samples, events)
     if status != OK:
-        raise ModelDivergedError(f"model state became non-finite near t={rows * period:.4f} s")
-    names = CSV_COLUMNS[1:] + ("contact",)
+        raise ModelDivergedError(f'model state became non-finite near t={rows * period:.4f} s')
+    names = CSV_COLUMNS[1:] + ('contact',)
     columns = {name: samples[:, i + 1] for i, name in enumerate(names)}
     impacts = [Impact(*map(float, row)) for row in events[:min(n_events, MAX_IMPACTS)]]
     return SimulationResult(samples[:, 0], columns, impacts,
-                            {"prv_setpoint": p_set, "bdcv_command": u_cmd}, labels)
+                            {'prv_setpoint': p_set, 'bdcv_command': u_cmd}, labels)
 
 
 def _simulate_ticks(scenario, params, n, rate_hz, times, labels) -> SimulationResult:
@@ -73,22 +73,22 @@ def _simulate_ticks(scenario, params, n, rate_hz, times, labels) -> SimulationRe
     from hydro_rig_sim.emulator import RigEmulator
 
     emu = RigEmulator(params, sample_rate_hz=rate_hz, scenario=scenario)
-    names = CSV_COLUMNS[1:] + ("contact",)
+    names = CSV_COLUMNS[1:] + ('contact',)
     columns = {name: np.zeros(n + 1) for name in names}
-    commands = {"prv_setpoint": np.zeros(n), "bdcv_command": np.zeros(n)}
+    commands = {'prv_setpoint': np.zeros(n), 'bdcv_command': np.zeros(n)}
 
     def store(k):
         state = emu.rig.state
-        for name in ("x", "v", "p_a", "p_b", "q_a", "q_b", "p_prv"):
+        for name in ('x', 'v', 'p_a', 'p_b', 'q_a', 'q_b', 'p_prv'):
             columns[name][k] = getattr(state, name)
-        columns["u_bdcv"][k] = state.spool
-        columns["contact"][k] = int(emu.rig.contact)
+        columns['u_bdcv'][k] = state.spool
+        columns['contact'][k] = int(emu.rig.contact)
 
     store(0)
     for k in range(n):
         emu.tick()
-        commands["prv_setpoint"][k] = emu.prv_setpoint
-        commands["bdcv_command"][k] = emu.bdcv_command
+        commands['prv_setpoint'][k] = emu.prv_setpoint
+        commands['bdcv_command'][k] = emu.bdcv_command
         store(k + 1)
     return SimulationResult(times, columns, list(emu.rig.impacts), commands, labels)
 
@@ -98,7 +98,7 @@ def write_csv(result: SimulationResult, path: str) -> None:
 
     Then one 0/1 column fault_<id> per configured fault (1 = active at that sample).
     """
-    with open(path, "w", newline="") as handle:
+    with open(path, 'w', newline='') as handle:
         writer = csv.writer(handle)
         writer.writerow(CSV_COLUMNS + tuple(result.faults))
         data = np.column_stack([result.t] + [result.columns[name] for name in CSV_COLUMNS[1:]])

@@ -17,8 +17,8 @@ from hydro_rig_sim.testing.isolated_dds import isolated_environment
 # The lock fd (None if ROS_DOMAIN_ID was given) stays open for the whole session.
 ROS_DOMAIN_ID, _DOMAIN_LOCK_FD = isolated_environment()
 
-if not os.environ.get("NUMBA_CACHE_DIR"):
+if not os.environ.get('NUMBA_CACHE_DIR'):
     if sys.prefix != sys.base_prefix:  # in a venv: same place as the Makefile uses
-        os.environ["NUMBA_CACHE_DIR"] = os.path.join(sys.prefix, "numba_cache")
+        os.environ['NUMBA_CACHE_DIR'] = os.path.join(sys.prefix, 'numba_cache')
     else:
-        os.environ["NUMBA_CACHE_DIR"] = os.path.join(tempfile.gettempdir(), "hydro_rig_sim-numba-cache")
+        os.environ['NUMBA_CACHE_DIR'] = os.path.join(tempfile.gettempdir(), 'hydro_rig_sim-numba-cache')

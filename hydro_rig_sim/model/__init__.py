@@ -10,5 +10,5 @@ from hydro_rig_sim.model.parameters import RigParameters
 from hydro_rig_sim.model.plant import Contact
 from hydro_rig_sim.model.rig import Impact, Rig, RigState, default_initial_state
 
-__all__ = ["Contact", "Impact", "ModelDivergedError", "ParameterError", "Rig", "RigParameters",
-           "RigState", "default_initial_state"]
+__all__ = ['Contact', 'Impact', 'ModelDivergedError', 'ParameterError', 'Rig', 'RigParameters',
+           'RigState', 'default_initial_state']

@@ -92,12 +92,12 @@ class Coefficients(NamedTuple):
     leak_bt: float = 0.0      # external leakage B -> tank
 
     @classmethod
-    def from_parameters(cls, p) -> "Coefficients":
+    def from_parameters(cls, p) -> 'Coefficients':
         return cls(**{name: float(getattr(p, name)) for name in cls._fields
                       if name not in FAULT_TERMS})
 
 
-FAULT_TERMS = ("leak_ab", "leak_at", "leak_bt")
+FAULT_TERMS = ('leak_ab', 'leak_at', 'leak_bt')
 
 
 @njit(cache=True)

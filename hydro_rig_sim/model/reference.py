@@ -71,7 +71,7 @@ def _segment(c, contact, y, t0, t1, p_set, u_cmd, rtol, first_step):
     closing = lambda _t, yy: abs(yy[S]) - c.spool_closed      # noqa: E731
     closing.terminal, closing.direction = True, -1
     events.append(closing)
-    return solve_ivp(fun, (t0, t1), y, method="Radau", rtol=rtol, atol=ATOL, events=events,
+    return solve_ivp(fun, (t0, t1), y, method='Radau', rtol=rtol, atol=ATOL, events=events,
                      dense_output=True, first_step=first_step)
 
 

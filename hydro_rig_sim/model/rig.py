@@ -103,7 +103,7 @@ class Rig:
         """Live change of the valve parameters; geometry and fluid are read-only."""
         for name in GEOMETRY_FIELDS:
             if getattr(params, name) != getattr(self._params, name):
-                raise ParameterError(f"{name}: read-only while the rig runs")
+                raise ParameterError(f'{name}: read-only while the rig runs')
         self._params = params
         self._healthy = Coefficients.from_parameters(params)
         self._coeffs = self._healthy._replace(**self._fault_terms)
@@ -116,7 +116,7 @@ class Rig:
     def advance(self, duration: float, prv_setpoint: float, bdcv_command: float) -> None:
         """Integrate over duration [s] with the PRV setpoint [Pa] and BDCV command [-] held."""
         if not duration > 0.0:
-            raise ValueError(f"duration: must be > 0 (got {duration})")
+            raise ValueError(f'duration: must be > 0 (got {duration})')
         before = self._y.copy()
         contact, n_events, status = advance(
             self._y, self._contact, self.t, float(duration), float(prv_setpoint),
@@ -124,8 +124,8 @@ class Rig:
         if status != OK:
             self._y[:] = before         # state, contact and time stay as before the call
             raise ModelDivergedError(
-                f"model state became non-finite in ({self.t:.6f}, {self.t + duration:.6f}] s "
-                f"(commands {prv_setpoint!r} Pa, {bdcv_command!r}); state kept at t={self.t:.6f} s")
+                f'model state became non-finite in ({self.t:.6f}, {self.t + duration:.6f}] s '
+                f'(commands {prv_setpoint!r} Pa, {bdcv_command!r}); state kept at t={self.t:.6f} s')
         self._contact = int(contact)
         self.impacts.extend(Impact(*row) for row in self._events[:min(n_events, EVENT_BUFFER)])
         self.t += duration
