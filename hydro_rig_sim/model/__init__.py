@@ -1,4 +1,5 @@
-"""The rig's plant model: plain Python + numba, no ROS.
+"""
+The rig's plant model: plain Python + numba, no ROS.
 
 One file per component, each citing the paper's equation:
 bulk_modulus.py (3), pipe.py (1, 4), chamber.py (2 + cavitation), piston.py (5, 6, 7),
@@ -8,7 +9,7 @@ impact events), rig.py (stateful facade), reference.py (scipy Radau reference).
 from hydro_rig_sim.errors import ModelDivergedError, ParameterError
 from hydro_rig_sim.model.parameters import RigParameters
 from hydro_rig_sim.model.plant import Contact
-from hydro_rig_sim.model.rig import Impact, Rig, RigState, default_initial_state
+from hydro_rig_sim.model.rig import default_initial_state, Impact, Rig, RigState
 
 __all__ = ['Contact', 'Impact', 'ModelDivergedError', 'ParameterError', 'Rig', 'RigParameters',
            'RigState', 'default_initial_state']

@@ -6,7 +6,8 @@ from numba import njit
 
 @njit(cache=True)
 def bulk_modulus(p, c1, c2, c3, e_max, p_max):
-    """Eq. (3): E(P) = c1 E_max log10(c2 P / P_max + c3) [Pa], P gauge [Pa].
+    """
+    Eq. (3): E(P) = c1 E_max log10(c2 P / P_max + c3) [Pa], P gauge [Pa].
 
     The empirical formula of Lee (1977) as given in Jelali & Kroll, Hydraulic
     Servo-systems (2003), eq. 3.21, with c1 = 0.5, c2 = 90, c3 = 3, E_max = 1.8e9 Pa,

@@ -1,4 +1,5 @@
-"""Chamber continuity, eq. (2), with a vapour-cavity floor.
+"""
+Chamber continuity, eq. (2), with a vapour-cavity floor.
 
 Cavitation (not in the paper): a chamber's pressure state may fall below the
 floor P_v; the part below stands for the volume of the vapour cavity,
@@ -18,7 +19,8 @@ def physical_pressure(state, p_floor):
 
 @njit(cache=True)
 def pressure_derivative(e_modulus, volume, net_inflow):
-    """Eq. (2): dP/dt = E(P) / V * (net inflow) [Pa/s].
+    """
+    Eq. (2): dP/dt = E(P) / V * (net inflow) [Pa/s].
 
     Chamber A: V = (L - x + alpha) B_A, net inflow = Q_A + B_A dx/dt (X_A = x - L - alpha).
     Chamber B: V = (x + alpha) B_B, net inflow = -(Q_B + B_B dx/dt) (X_B = x + alpha).

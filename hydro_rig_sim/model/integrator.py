@@ -44,7 +44,7 @@ import numpy as np
 from .chamber import physical_pressure
 from .jacobian import couplings, structure_key
 from .piston import rebound_velocity
-from .plant import (N_STATES, net_force, PA, PB, ports_open, PS, QA, QB,
+from .plant import (N_STATES, net_force, PA, PB, ports_open, QA, QB,
                     rhs, S, stiff_diagonal, supply_pressure, V, X)
 
 GAMMA_ROBUST = 1.0 + 1.0 / math.sqrt(2.0)     # stiff steps: stable for a J off by up to ~3x

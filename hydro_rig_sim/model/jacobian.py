@@ -71,7 +71,7 @@ def couplings(y, contact, c, jac):
 
 @njit(cache=True)
 def _prv_couplings(y, c, jac):
-    """The dynamic PRV's entries of J (see the module docstring)."""
+    """Fill in the dynamic PRV's entries of J (see the module docstring)."""
     p_s = supply_pressure(y, c)
     k_s = modulus(p_s, c) / c.prv_volume
     if ports_open(y[S], c):

@@ -1,4 +1,5 @@
-"""Rig parameters: Table I of the paper plus the documented assumptions.
+"""
+Rig parameters: Table I of the paper plus the documented assumptions.
 
 Every field carries its unit, a description, the paper's symbol where the
 paper has one, and whether it may change while the rig runs (geometry and
@@ -7,8 +8,8 @@ fluid properties may not). SI units, gauge pressures (P_t = 0 is the tank).
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass, field
+import math
 
 from hydro_rig_sim.bounds import check_bounds
 from hydro_rig_sim.constants import ATMOSPHERIC_PRESSURE
@@ -40,16 +41,16 @@ class RigParameters:
                     bounds=(1e-6, 0.1, '[]'))
     B_B: float = _p((0.02 ** 2 - 0.0125 ** 2) * math.pi, 'm^2',
                     'annulus area, chamber B (rod 25 mm)', 'B_B', bounds=(1e-6, 0.1, '[]'))
-    A_i: float = _p(0.0035 ** 2 * math.pi, 'm^2', 'pipe cross-section, both lines (7 mm bore)', 'A_i',
-                    bounds=(1e-7, 1e-2, '[]'))
+    A_i: float = _p(0.0035 ** 2 * math.pi, 'm^2', 'pipe cross-section, both lines (7 mm bore)',
+                    'A_i', bounds=(1e-7, 1e-2, '[]'))
     l_A: float = _p(1.0, 'm', 'pipe length, port A', 'l_A', bounds=(0.01, 100.0, '[]'))
     l_B: float = _p(2.0, 'm', 'pipe length, port B', 'l_B', bounds=(0.01, 100.0, '[]'))
     c4: float = _p(700.0, 'kg/s', 'viscous friction coefficient, eq. (6)', 'c4',
-                    bounds=(0.0, 1e6, '[]'))
+                   bounds=(0.0, 1e6, '[]'))
     c5: float = _p(800.0, 'N', 'Coulomb friction force, eq. (6) (Table I writes kg/s)', 'c5',
-                    bounds=(0.0, 1e5, '[]'))
+                   bounds=(0.0, 1e5, '[]'))
     c6: float = _p(1.0e5, 's/m', 'tanh sharpness of the Coulomb term, eq. (6)', 'c6',
-                    bounds=(1.0, 1e7, '[]'))
+                   bounds=(1.0, 1e7, '[]'))
     lambda_A: float = _p(8.0409e7, 's^2/m^5',
                          'Darcy-Weisbach loss factor, line A incl. open BDCV, eq. (4) '
                          '(Table I writes s/m^5; H in m of head needs s^2/m^5)', 'lambda_A',
@@ -60,7 +61,7 @@ class RigParameters:
     g: float = _p(9.81, 'm/s^2', 'gravitational acceleration', 'g', bounds=(1.0, 100.0, '[]'))
     rho: float = _p(880.0, 'kg/m^3', 'oil density', 'rho', bounds=(500.0, 2000.0, '[]'))
     P_t: float = _p(0.0, 'Pa', 'tank pressure (gauge), within [P_v, p_prv_max)', 'P_t',
-                     bounds=(-ATMOSPHERIC_PRESSURE, 1e7, '[]'))
+                    bounds=(-ATMOSPHERIC_PRESSURE, 1e7, '[]'))
     beta: float = _p(0.5, '-', 'restitution coefficient at the caps, eq. (7)', 'beta',
                      source='Section III-D', bounds=(0.0, 1.0, '[]'))
 
@@ -95,13 +96,13 @@ class RigParameters:
     tau_spool: float = _p(0.005, 's', 'BDCV spool time constant (first-order lag)', None,
                           live=True, source='assumed: servo-proportional valve class',
                           bounds=(1e-4, 10.0, '[]'))
-    spool_closed: float = _p(1.0e-3, '-', 'spool opening abs(s) below which both BDCV ports are shut', None,
+    spool_closed: float = _p(1.0e-3, '-',
+                             'spool opening abs(s) below which both BDCV ports are shut', None,
                              live=True, source='assumed: spool overlap, 0.1 % of stroke',
                              bounds=(1e-6, 0.5, '[]'))
     dt: float = _p(1.25e-4, 's', 'integration step (W-method, fixed)', None,
                    source='numerical: see benchmarks/bench_model.py',
                    bounds=(1e-6, 1e-3, '[]'))
-
 
     # --- issue 10: entrained air, dynamic PRV (appended; see README "The model") ----
     air_fraction: float = _p(
@@ -119,10 +120,12 @@ class RigParameters:
         None, source='own', bounds=(0.0, 1.0, '[]'))
     prv_p_in: float = _p(
         3.0e6, 'Pa', 'PRV inlet (pump line) pressure, constant, gauge', None,
-        source='assumed: 30 bar pump relief setting (the paper: nearly constant)', bounds=(1e5, 1e8, '[]'))
+        source='assumed: 30 bar pump relief setting (the paper: nearly constant)',
+        bounds=(1e5, 1e8, '[]'))
     prv_mass: float = _p(
         0.1, 'kg', 'moving mass of the PRV spool and solenoid armature', None,
-        source='assumed: NG6 direct-operated proportional PRV with its armature', bounds=(1e-4, 10.0, '[]'))
+        source='assumed: NG6 direct-operated proportional PRV with its armature',
+        bounds=(1e-4, 10.0, '[]'))
     prv_area: float = _p(
         2.827e-5, 'm^2', 'spool end area on which P_PRV acts against the solenoid force '
         '(6 mm spool)', None, source='assumed: NG6 spool diameter 6 mm', bounds=(1e-7, 1e-2, '[]'))
@@ -166,13 +169,14 @@ class RigParameters:
 
     @classmethod
     def from_mapping(cls, values: dict, base: 'RigParameters | None' = None) -> 'RigParameters':
-        """Validated parameters from ``{name: value}``; unknown names are an error."""
+        """Return validated parameters from ``{name: value}``; unknown names are an error."""
         base = base or cls()
         known = {f.name for f in dataclasses.fields(cls)}
         changes = {}
         for name, value in values.items():
             if name not in known:
-                raise ParameterError(f"{name}: unknown parameter (known: {', '.join(sorted(known))})")
+                raise ParameterError(
+                    f"{name}: unknown parameter (known: {', '.join(sorted(known))})")
             changes[name] = _as_float(name, value)
         return base.replace(**changes)
 
@@ -186,8 +190,11 @@ class RigParameters:
 
     @classmethod
     def ranges(cls) -> dict:
-        """{name: (low, high)} of the fields with fixed bounds (validate() also checks
-        whether the ends are open, and the cross-field rules)."""
+        """
+        Return {name: (low, high)} of the fields with fixed bounds.
+
+        validate() also checks whether the ends are open, and the cross-field rules.
+        """
         return {f.name: f.metadata['bounds'][:2] for f in dataclasses.fields(cls)
                 if f.metadata['bounds'] is not None}
 
@@ -217,7 +224,8 @@ class RigParameters:
                 raise ParameterError(f'{f.name}: must be finite (got {getattr(self, f.name)})')
         for f in dataclasses.fields(self):
             if f.metadata['bounds'] is not None:
-                check_bounds(f.name, getattr(self, f.name), f.metadata['bounds'], f.metadata['unit'])
+                check_bounds(f.name, getattr(self, f.name), f.metadata['bounds'],
+                             f.metadata['unit'])
         _require('P_t', self.P_v <= self.P_t < self.p_prv_max,
                  'must be within [P_v, p_prv_max)', self.P_t)
         for p in (self.P_v, self.P_max):
@@ -239,16 +247,22 @@ class RigParameters:
                  f'{0.35 / omega:.3g} s (or a larger alpha, m or l_A/l_B)', self.dt)
 
     def stiffest_mode(self) -> float:
-        """Upper estimate of the highest oil-spring frequency [rad/s] (chamber at its dead volume)."""
+        """
+        Return an upper estimate of the highest oil-spring frequency [rad/s].
+
+        (Chamber at its dead volume.)
+        """
         e_hi = max(self.bulk_modulus(self.P_max), self.bulk_modulus(self.P_v))
         mech = e_hi * max(self.B_A, self.B_B) / (self.alpha * self.m)
-        pipe = e_hi * self.A_i / (self.alpha * min(self.B_A, self.B_B) * self.rho * min(self.l_A, self.l_B))
+        pipe = e_hi * self.A_i / (self.alpha * min(self.B_A, self.B_B) * self.rho
+                                  * min(self.l_A, self.l_B))
         if self.prv_model == PRV_DYNAMIC:       # the line against the PRV outlet volume V_o
             pipe += e_hi * self.A_i / (self.prv_volume * self.rho * min(self.l_A, self.l_B))
         return math.sqrt(mech + pipe)
 
 
-GEOMETRY_FIELDS = tuple(f.name for f in dataclasses.fields(RigParameters) if not f.metadata['live'])
+GEOMETRY_FIELDS = tuple(f.name for f in dataclasses.fields(RigParameters)
+                        if not f.metadata['live'])
 
 
 def _as_float(name, value) -> float:

@@ -10,7 +10,8 @@ def head_loss(q, lam):
 
 @njit(cache=True)
 def flow_rate_derivative(q, delta_p, lam, area, length, rho, g):
-    """Eq. (1) solved for dQ/dt [m^3/s^2].
+    """
+    Eq. (1) solved for dQ/dt [m^3/s^2].
 
     l (g A)^-1 dQ/dt = (g rho)^-1 dP - H(Q), with dP the pressure drop along the
     line in the direction of positive Q [Pa].

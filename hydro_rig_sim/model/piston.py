@@ -1,4 +1,5 @@
-"""Piston mechanics: eqs. (5), (6) and the impact law (7).
+"""
+Piston mechanics: eqs. (5), (6) and the impact law (7).
 
 Sign convention: x in [0, L] is the piston position; P_A pushes toward x = 0,
 P_B toward x = L; v = dx/dt.

@@ -1,4 +1,5 @@
-"""The assembled plant: state layout and right-hand side of eqs. (1)-(6).
+"""
+The assembled plant: state layout and right-hand side of eqs. (1)-(6).
 
 State vector y (SI, gauge pressures):
     0 x      piston position [m], 0 <= x <= L
@@ -18,9 +19,6 @@ from __future__ import annotations
 from enum import IntEnum
 from typing import NamedTuple
 
-import numpy as np
-from numba import njit
-
 from hydro_rig_sim.model.bulk_modulus import bulk_modulus
 from hydro_rig_sim.model.chamber import physical_pressure, pressure_derivative
 from hydro_rig_sim.model.entrained_air import mixture_bulk_modulus
@@ -31,6 +29,8 @@ from hydro_rig_sim.model.prv import (metering_conductance, metering_flow,
                                      outlet_pressure_derivative, spool_acceleration,
                                      spool_damping_rate)
 from hydro_rig_sim.model.valves import lag_derivative, port_pressures, throttled_loss
+from numba import njit
+import numpy as np
 
 X, V, PA, PB, QA, QB, PS, S, XV, VV = range(10)
 N_STATES = 10
@@ -44,6 +44,7 @@ class Contact(IntEnum):
 
 class Coefficients(NamedTuple):
     """RigParameters flattened for the compiled code (same names, SI)."""
+
     m: float
     L: float
     B_A: float
@@ -192,7 +193,7 @@ def rhs(y, contact, p_set, u_cmd, c, dy):
 
 @njit(cache=True)
 def stiff_diagonal(y, contact, c, d):
-    """The stiff diagonal Jacobian entries [1/s] used by the W-method (others 0)."""
+    """Fill d with the stiff diagonal Jacobian entries [1/s] used by the W-method (others 0)."""
     d[:] = 0.0
     if contact == 0:
         d[V] = friction_stiffness(y[V], c.c4, c.c5, c.c6, c.m)

@@ -1,4 +1,5 @@
-"""Tight-tolerance stiff reference of the same hybrid equations (scipy Radau).
+"""
+Tight-tolerance stiff reference of the same hybrid equations (scipy Radau).
 
 Same right-hand side (plant.rhs), same events and rules as integrator.py, but
 integrated by scipy's Radau IIA with error control and exact event location.
@@ -6,20 +7,20 @@ Slow (well below real time): for the benchmark and the accuracy tests only.
 """
 from __future__ import annotations
 
-import numpy as np
-from scipy.integrate import solve_ivp
-
 from hydro_rig_sim.model.integrator import initial_contact, pushes_into_cap
 from hydro_rig_sim.model.parameters import RigParameters
-from hydro_rig_sim.model.plant import PA, PB, QA, QB, S, V, X, Coefficients, net_force, rhs_array
+from hydro_rig_sim.model.plant import Coefficients, net_force, PA, PB, QA, QB, rhs_array, S, V, X
 from hydro_rig_sim.model.rig import Impact, RigState
+import numpy as np
+from scipy.integrate import solve_ivp
 
 ATOL = np.array([1e-13, 1e-12, 1e-4, 1e-4, 1e-14, 1e-14, 1e-4, 1e-12, 1e-12, 1e-9])
 
 
 def reference_run(params: RigParameters, initial: RigState, times: np.ndarray,
                   p_set: np.ndarray, u_cmd: np.ndarray, rtol: float = 1e-10):
-    """Integrate with commands p_set[k], u_cmd[k] held on (times[k], times[k+1]].
+    """
+    Integrate with commands p_set[k], u_cmd[k] held on (times[k], times[k+1]].
 
     Returns (samples at ``times`` as an array of RigState rows, list of Impact).
     Pressures are the physical ones (cavity part clipped at P_v).

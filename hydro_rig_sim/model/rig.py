@@ -3,19 +3,19 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-import numpy as np
-
 from hydro_rig_sim.errors import ModelDivergedError, ParameterError
-from hydro_rig_sim.model.integrator import EVENT_COLUMNS, OK, advance, initial_contact
+from hydro_rig_sim.model.integrator import advance, EVENT_COLUMNS, initial_contact, OK
 from hydro_rig_sim.model.parameters import GEOMETRY_FIELDS, RigParameters
-from hydro_rig_sim.model.plant import (PA, PB, PS, Coefficients, Contact, net_force,
+from hydro_rig_sim.model.plant import (Coefficients, Contact, net_force, PA, PB, PS,
                                        supply_pressure)
+import numpy as np
 
 EVENT_BUFFER = 256
 
 
 class RigState(NamedTuple):
     """Physical state (SI, gauge): piston, chambers, lines, valves."""
+
     x: float = 0.2        # m, piston position (0..L)
     v: float = 0.0        # m/s
     p_a: float = 0.0      # Pa
@@ -48,7 +48,8 @@ V_LINE_MAX = 100.0
 
 
 def check_state(state: RigState, params: RigParameters) -> None:
-    """Refuse an initial state that is not physical, with a one-line ParameterError.
+    """
+    Refuse an initial state that is not physical, with a one-line ParameterError.
 
     x in [0, L]; p_a, p_b, p_prv in [P_v, P_max] (gauge; P_max is eq. (3)'s reference pressure,
     the rating of the circuit); |v| <= V_MAX; |q_a|, |q_b| <= A_i V_LINE_MAX; spool in [-1, 1].
@@ -73,7 +74,8 @@ def check_state(state: RigState, params: RigParameters) -> None:
 
 
 class Rig:
-    """The rig model advanced with piecewise-constant commands.
+    """
+    The rig model advanced with piecewise-constant commands.
 
     advance() integrates with the fixed-step W-method (integrator.py); impacts
     are collected in ``impacts``.
@@ -125,7 +127,8 @@ class Rig:
             self._y[:] = before         # state, contact and time stay as before the call
             raise ModelDivergedError(
                 f'model state became non-finite in ({self.t:.6f}, {self.t + duration:.6f}] s '
-                f'(commands {prv_setpoint!r} Pa, {bdcv_command!r}); state kept at t={self.t:.6f} s')
+                f'(commands {prv_setpoint!r} Pa, {bdcv_command!r}); '
+                f'state kept at t={self.t:.6f} s')
         self._contact = int(contact)
         self.impacts.extend(Impact(*row) for row in self._events[:min(n_events, EVENT_BUFFER)])
         self.t += duration

@@ -1,4 +1,5 @@
-"""The rig's two command inputs: pressure-reducing valve (PRV) and BDCV.
+"""
+The rig's two command inputs: pressure-reducing valve (PRV) and BDCV.
 
 PRV: its outlet pressure P_PRV is the supply pressure P_s of eq. (1). The paper
 feeds the model a P_s "of the same principal shape, yet without oscillations" as
