@@ -15,7 +15,8 @@ def steady_values(t, columns: dict, t_impact: float, names=('p_a', 'p_b', 'q_a',
 
 
 def dominant_frequency(t, signal, t_start: float, t_end: float) -> float:
-    """Frequency [Hz] of the largest spectral peak of signal on [t_start, t_end].
+    """
+    Frequency [Hz] of the largest spectral peak of signal on [t_start, t_end].
 
     Hann window, 16x zero padding, parabolic interpolation of the log peak.
     """
@@ -36,7 +37,11 @@ def peak_to_peak(t, signal, t_start: float, t_end: float) -> float:
 
 
 def summary(t, columns: dict, impacts) -> dict:
-    """The paper-scenario figures: impact time, steady P/Q, P_A frequency and p-p after impact."""
+    """
+    Return the paper-scenario figures.
+
+    Impact time, steady P/Q, P_A frequency and p-p after impact.
+    """
     if not impacts:
         return {'impact_time': None}
     t_i = float(impacts[0].t)
@@ -52,7 +57,7 @@ def summary(t, columns: dict, impacts) -> dict:
 
 
 def oscillation_peaks(t, signal, t_start: float):
-    """Times and values of the local maxima of (signal - its final mean) after t_start."""
+    """Return times and values of the local maxima of (signal - its final mean) after t_start."""
     mask = t >= t_start
     tt, x = t[mask], signal[mask]
     x = x - np.mean(x[len(x) // 2:])

@@ -16,8 +16,8 @@ import sys
 
 from hydro_rig_sim.bags.cli import (add_dataset_arguments, add_plot_parser, add_record_parser,
                                     simulate_to_bags)
-from hydro_rig_sim.constants import SAMPLE_RATE_RANGE_HZ
 from hydro_rig_sim.calibration.cli import add_calibrate_parser
+from hydro_rig_sim.constants import SAMPLE_RATE_RANGE_HZ
 from hydro_rig_sim.errors import HydroRigError, ParameterError
 from hydro_rig_sim.model import RigParameters
 from hydro_rig_sim.scenarios import BUILT_IN, load_scenario

@@ -27,5 +27,6 @@ def command_limits(name: str, p_prv_max: float) -> tuple:
         return BDCV_COMMAND_RANGE
     raise KeyError(f'unknown command input {name!r} (known: {", ".join(INPUTS)})')
 
+
 #: Sample (tick) rates the emulator accepts [Hz], node and offline tools alike.
 SAMPLE_RATE_RANGE_HZ = (1.0, 1.0e5)

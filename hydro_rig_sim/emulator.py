@@ -1,4 +1,5 @@
-"""RigEmulator: one tick = commands -> valves -> plant -> sensors.
+"""
+RigEmulator: one tick = commands -> valves -> plant -> sensors.
 
 The ROS-free tick loop shared by the node and the offline bag writer, so both
 produce the same samples for the same seed and parameters. Tick k advances the
@@ -7,14 +8,14 @@ model from (k-1)T to kT with the commands in force at the start of the tick
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 
 from hydro_rig_sim.faults import FaultInjector, HEALTHY, label_statuses
 from hydro_rig_sim.model import Rig, RigParameters
 from hydro_rig_sim.model.rig import default_initial_state
 from hydro_rig_sim.scenarios import Scenario
-from hydro_rig_sim.sensors import SensorBank, SensorParameters, default_sensor_parameters
+from hydro_rig_sim.sensors import default_sensor_parameters, SensorBank, SensorParameters
 
 INPUTS = ('prv', 'bdcv')
 
@@ -23,7 +24,8 @@ INPUTS = ('prv', 'bdcv')
 class TickSample:
     index: int         # 1-based tick count since start/reset
     stamp_ns: int      # index * period, simulation time [ns]
-    truth: dict        # p_a, p_b, p_prv [Pa gauge], q_a, q_b [m^3/s], x [m], v [m/s], force [N], contact
+    truth: dict        # p_a, p_b, p_prv [Pa gauge], q_a, q_b [m^3/s], x [m], v [m/s], force [N],
+    #                    contact
     sensors: dict      # name -> reading (SI, gauge) or None when not due
     variances: dict    # name -> sensor noise variance (SI^2)
     stamps: dict | None = None        # name -> measurement stamp [ns] if not stamp_ns (delay)
@@ -46,9 +48,11 @@ class RigEmulator:
         self.period = self.period_ns * 1e-9
         self.scenario = scenario
         params = rig_params or RigParameters.defaults()
-        self._initial = scenario.initial_state(params) if scenario else default_initial_state(params)
+        self._initial = (scenario.initial_state(params) if scenario
+                         else default_initial_state(params))
         self.rig = Rig(params, self._initial)
-        self.sensors = SensorBank(sensor_params or default_sensor_parameters(), sample_rate_hz, seed)
+        self.sensors = SensorBank(sensor_params or default_sensor_parameters(), sample_rate_hz,
+                                  seed)
         self._faults = FaultInjector(scenario.faults if scenario else (), seed, self.period_ns)
         self._defaults = {'prv': float(initial_prv_setpoint), 'bdcv': float(initial_bdcv_command)}
         for name, value in self._defaults.items():
@@ -115,7 +119,7 @@ class RigEmulator:
         self.index = 0
         self._commands = dict(self._defaults)
         self._from_scenario = {name: self.scenario is not None for name in INPUTS}
-        self.last_command_time_s = {name: None for name in INPUTS}
+        self.last_command_time_s = dict.fromkeys(INPUTS)
         self._faults.reset()
         self._plant_faults = HEALTHY
         self._stuck_spool = None

@@ -1,4 +1,5 @@
-"""Figures in the layout of the paper: pressures [bar gauge], flows [l/min] against time.
+"""
+Figures in the layout of the paper: pressures [bar gauge], flows [l/min] against time.
 
 P_A and P_B in one panel (Figs. 3 and 7), Q_A and Q_B in the next (Fig. 4), P_PRV in the last
 (Fig. 6). Sensor readings (thin, light) and ground truth (solid) are overlaid. The single
@@ -17,7 +18,11 @@ PANELS = (('pressure', ('p_a', 'p_b')), ('flow', ('q_a', 'q_b')), ('pressure', (
 
 def plot_signals(out, data: dict, title: str, pressure_label: str = 'bar gauge',
                  time_label: str = 'time [s]', truth_label: str = ' ground truth') -> None:
-    """data: {(kind, signal): (t [s], values)}, kind in KINDS, pressures in Pa gauge, flows in m^3/s."""
+    """
+    Plot the signals in data to the image file out.
+
+    data: {(kind, signal): (t [s], values)}, kind in KINDS, pressures in Pa gauge, flows in m^3/s.
+    """
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt

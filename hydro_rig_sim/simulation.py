@@ -1,4 +1,5 @@
-"""Offline simulation of a scenario, faster than real time; CSV output.
+"""
+Offline simulation of a scenario, faster than real time; CSV output.
 
 A scenario with plant faults runs the emulator's tick loop (the faults change the model
 between ticks); otherwise the compiled batch loop. Either way the CSV gains one 0/1 column
@@ -10,15 +11,14 @@ from __future__ import annotations
 import csv
 from dataclasses import dataclass, field
 
-import numpy as np
-
 from hydro_rig_sim.errors import ModelDivergedError
 from hydro_rig_sim.model import Impact, RigParameters
-from hydro_rig_sim.model.integrator import (EVENT_COLUMNS, OK, SAMPLE_COLUMNS, initial_contact,
-                                            run_samples)
+from hydro_rig_sim.model.integrator import (EVENT_COLUMNS, initial_contact, OK, run_samples,
+                                            SAMPLE_COLUMNS)
 from hydro_rig_sim.model.plant import Coefficients
 from hydro_rig_sim.model.rig import check_state
 from hydro_rig_sim.scenarios import Scenario
+import numpy as np
 
 CSV_COLUMNS = ('t', 'x', 'v', 'p_a', 'p_b', 'q_a', 'q_b', 'p_prv', 'u_bdcv')
 MAX_IMPACTS = 100_000
@@ -33,8 +33,8 @@ class SimulationResult:
     faults: dict = field(default_factory=dict)   # "fault_<id>" -> 0/1 array per sample
 
 
-def simulate(scenario: Scenario, params: RigParameters | None = None, duration: float | None = None,
-             rate_hz: float = 1000.0) -> SimulationResult:
+def simulate(scenario: Scenario, params: RigParameters | None = None,
+             duration: float | None = None, rate_hz: float = 1000.0) -> SimulationResult:
     """Run scenario at rate_hz samples per second (commands sampled at the same rate)."""
     params = params or RigParameters.defaults()
     duration = scenario.duration if duration is None else duration
@@ -69,7 +69,7 @@ def simulate(scenario: Scenario, params: RigParameters | None = None, duration: 
 
 
 def _simulate_ticks(scenario, params, n, rate_hz, times, labels) -> SimulationResult:
-    """The emulator's tick loop (plays plant faults exactly as the node does)."""
+    """Run the emulator's tick loop (plays plant faults exactly as the node does)."""
     from hydro_rig_sim.emulator import RigEmulator
 
     emu = RigEmulator(params, sample_rate_hz=rate_hz, scenario=scenario)
@@ -94,7 +94,8 @@ def _simulate_ticks(scenario, params, n, rate_hz, times, labels) -> SimulationRe
 
 
 def write_csv(result: SimulationResult, path: str) -> None:
-    """Header row + one row per sample, SI units, gauge pressures; u_bdcv = spool position.
+    """
+    Header row + one row per sample, SI units, gauge pressures; u_bdcv = spool position.
 
     Then one 0/1 column fault_<id> per configured fault (1 = active at that sample).
     """

@@ -45,7 +45,7 @@ MAX_DECIMATION = 1e9
 #: Subprotocol the SDK's server speaks (clients must offer it).
 SUBPROTOCOL = 'foxglove.sdk.v1'
 _BAD_HOST_HINTS = ('lookup address', 'Name or service not known', 'nodename nor servname',
-                 'invalid socket address', 'Cannot assign requested address')
+                   'invalid socket address', 'Cannot assign requested address')
 
 
 class LiveViewError(ParameterError):
