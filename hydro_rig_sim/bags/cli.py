@@ -164,7 +164,8 @@ def simulate_to_bags(args, params=None) -> int:
     seeds = parse_seeds(str(args.seed) if args.seed is not None else args.seeds)
     rate = getattr(args, 'rate', 1000.0)
     base = _overrides(params)
-    scenarios = list(args.scenario) if isinstance(args.scenario, (list, tuple)) else [args.scenario]
+    scenarios = (list(args.scenario) if isinstance(args.scenario, (list, tuple))
+                 else [args.scenario])
     fmt = getattr(args, 'dataset_format', 'bag')
     scheduler = getattr(args, 'scheduler', None)
     resume = getattr(args, 'resume', False)

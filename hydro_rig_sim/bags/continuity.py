@@ -1,4 +1,5 @@
-"""Sample continuity of a recorded bag: messages, stamp gaps and duplicates per topic.
+"""
+Sample continuity of a recorded bag: messages, stamp gaps and duplicates per topic.
 
 Used by the stall test, ``benchmarks/bench_record.py`` and ``benchmarks/soak.py``. Every
 stamped sample message of the rig (``sensor_msgs/FluidPressure``, ``sensor_msgs/JointState``)
@@ -11,9 +12,9 @@ checked like a stamp.
 
 from __future__ import annotations
 
-import struct
 from dataclasses import dataclass, field
 from pathlib import Path
+import struct
 
 from rosbags.rosbag2 import Reader
 

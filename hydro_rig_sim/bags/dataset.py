@@ -1,4 +1,5 @@
-"""Datasets: one offline bag per case (scenario x parameter sweep x seed) plus an index.
+"""
+Datasets: one offline bag per case (scenario x parameter sweep x seed) plus an index.
 
 Cases are the Cartesian product of the scenarios, every ``--sweep NAME=V1,V2,...`` and the
 seeds, numbered in that order (scenario slowest, seed fastest). They run in parallel in a
@@ -7,7 +8,8 @@ seeds, numbered in that order (scenario slowest, seed fastest). They run in para
 Output directory (must not exist yet)::
 
     OUT/
-      index.csv        case_id,bag,scenario,seed,<swept names...>,duration_s,ticks,messages,wall_s,status
+      index.csv        case_id,bag,scenario,seed,<swept names...>,duration_s,ticks,messages,
+                       wall_s,status
       index.yaml       the same, plus the base parameter overrides and the command
       case_0000/       a rosbag2 v9 MCAP bag (metadata.yaml + case_0000_0.mcap)
       case_0001/ ...
@@ -22,12 +24,12 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+from dataclasses import dataclass, field
 import itertools
 import os
+from pathlib import Path
 import shutil
 import time
-from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 from hydro_rig_sim.errors import BagError
@@ -62,7 +64,11 @@ class Case:
 
 
 def parse_sweep(text: str) -> tuple[str, list[float]]:
-    """``"E_max=1.4e9,1.8e9"`` -> ``("E_max", [1.4e9, 1.8e9])``; also ``start:stop:n`` (linspace)."""
+    """
+    Parse ``"E_max=1.4e9,1.8e9"`` -> ``("E_max", [1.4e9, 1.8e9])``.
+
+    Also ``start:stop:n`` (linspace).
+    """
     if '=' not in text:
         raise BagError(f'--sweep {text!r}: expected NAME=V1,V2,... or NAME=START:STOP:N')
     name, _, values = text.partition('=')
@@ -220,7 +226,8 @@ def run_dataset(out_dir: Path | str, scenarios: Sequence[str] = ('paper',),
                 namespace: str = '/', progress: bool = True,
                 command: str = '', fmt: str = 'bag', scheduler: str | None = None,
                 resume: bool = False) -> DatasetResult:
-    """Write one bag (or Parquet file) per case into ``out_dir`` plus the index.
+    """
+    Write one bag (or Parquet file) per case into ``out_dir`` plus the index.
 
     ``sweeps``: ``{name: [values]}`` or ``["name=v1,v2", ...]`` (CLI form).
     ``fmt``: ``'bag'`` or ``'parquet'`` (then also ``index.parquet``).

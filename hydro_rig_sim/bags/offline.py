@@ -1,5 +1,8 @@
-"""Offline bags: run the emulator tick loop as fast as the model runs and write what the live
-node would publish (same topics, types, stamps, QoS metadata) into a rosbag2 v9 MCAP bag.
+"""
+Offline bags: run the emulator tick loop as fast as the model runs.
+
+Write what the live node would publish (same topics, types, stamps, QoS metadata) into a
+rosbag2 v9 MCAP bag.
 
 Sample messages are the CDR bytes of ``hydro_rig_sim.ros.messages.tick_messages_serialized``,
 the very bytes the live node publishes (the same TickSample -> ROS mapping as
@@ -11,17 +14,20 @@ the very bytes the live node publishes (the same TickSample -> ROS mapping as
 
 from __future__ import annotations
 
-import math
-import time
 from dataclasses import dataclass, field
+import math
 from pathlib import Path
-from typing import Any, Callable, Mapping
+import time
+from typing import Any, Callable, Mapping, TYPE_CHECKING
 
 from hydro_rig_sim.constants import ATMOSPHERIC_PRESSURE
 from hydro_rig_sim.ros.topics import FAULTS_TOPIC   # plain data, no rclpy
 
-from .storage import BagError, BagWriter, TopicSpec, canonical_cdr
+from .storage import BagError, BagWriter, canonical_cdr, TopicSpec
 from .topics import CLOCK_TOPIC, DIAGNOSTICS_TOPIC, published_topics
+
+if TYPE_CHECKING:   # annotations only; the model is imported lazily (make_emulator)
+    from hydro_rig_sim.model import RigParameters
 
 
 @dataclass
@@ -31,7 +37,7 @@ class OfflineResult:
     counts: dict[str, int]
     duration_s: float          # simulated
     wall_s: float              # elapsed
-    bytes: int
+    bytes: int  # noqa: A003 (public result field, read by bags/cli.py and benchmarks)
     parameters: dict[str, Any] = field(default_factory=dict)
     method: str = 'tick'       # 'batch' or 'tick': which path wrote the bag
 
@@ -44,9 +50,13 @@ def make_emulator(scenario: Any = 'paper', seed: int = 0, *,
                   parameters: Mapping[str, float] | RigParameters | None = None,
                   sensor_parameters: Mapping[str, Any] | None = None,
                   sample_rate_hz: float = 1000.0):
-    """Build a ``RigEmulator`` the way the node does: scenario (name, YAML path or object),
-    rig parameter overrides (paper symbols / own names, see ``RigParameters.from_mapping``),
-    sensor parameters (default ``default_sensor_parameters()``), seed."""
+    """
+    Build a ``RigEmulator`` the way the node does.
+
+    From: scenario (name, YAML path or object), rig parameter overrides (paper symbols / own
+    names, see ``RigParameters.from_mapping``), sensor parameters (default
+    ``default_sensor_parameters()``), seed.
+    """
     from hydro_rig_sim.emulator import RigEmulator
     from hydro_rig_sim.model import RigParameters
     from hydro_rig_sim.scenarios import load_scenario
@@ -77,7 +87,8 @@ def write_offline_bag(out_dir: Path | str,
                       custom_data: Mapping[str, str] | None = None,
                       progress: Callable[[int, int], None] | None = None,
                       method: str = 'auto') -> OfflineResult:
-    """Write one offline bag and return what was written.
+    """
+    Write one offline bag and return what was written.
 
     ``emulator_factory_or_scenario``: a scenario (name such as ``"paper"``, YAML path or
     ``Scenario``), a ready ``RigEmulator``, or a callable ``factory(seed) -> RigEmulator``.
@@ -126,7 +137,8 @@ def write_offline_bag(out_dir: Path | str,
     meta = {
         'hydro_rig_sim.writer': 'offline',
         'hydro_rig_sim.seed': str(seed),
-        'hydro_rig_sim.scenario': str(getattr(scenario, 'name', src if isinstance(src, str) else '')),
+        'hydro_rig_sim.scenario': str(getattr(scenario, 'name',
+                                              src if isinstance(src, str) else '')),
         'hydro_rig_sim.duration_s': repr(float(duration)),
         'hydro_rig_sim.sample_rate_hz': repr(rate),
         'hydro_rig_sim.ambient_pressure_pa': repr(float(ambient_pressure)),
@@ -192,7 +204,8 @@ def _write_batch(bag, emu, n_ticks, conns, ambient, ground_truth, clock):
 
 
 def _diagnostics_builder(namespace: str = '/'):
-    """A 1 Hz DiagnosticArray like the node's, from the shared builder (ros/diagnostics.py).
+    """
+    Return a 1 Hz DiagnosticArray builder like the node's (shared builder, ros/diagnostics.py).
 
     The node's real-time task (``timing``: lag, missed ticks, achieved real-time factor)
     has no meaning offline and is left out; the emulator status says ``offline``.

@@ -22,9 +22,8 @@ import os
 from pathlib import Path
 import time
 
-import numpy as np
-
 from hydro_rig_sim.simulation import CSV_COLUMNS
+import numpy as np
 
 from .batch import COLUMNS, run_arrays, unsupported_reason
 

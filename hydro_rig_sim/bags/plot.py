@@ -1,22 +1,24 @@
-"""``hydro_rig plot BAG_OR_CSV``: pressures [bar gauge] and flows [l/min] against time.
+"""
+``hydro_rig plot BAG_OR_CSV``: pressures [bar gauge] and flows [l/min] against time.
 
 Loads a bag or a simulate CSV and draws it with hydro_rig_sim.plotting (the paper's layout,
 sensors and ground truth overlaid). The bag holds absolute pressures (FluidPressure, Pa), the plot
 shows gauge = absolute - ambient (constants.ATMOSPHERIC_PRESSURE unless the bag's custom data
-says otherwise), as the axis label states. From the simulate CSV (``t,x,v,p_a,p_b,q_a,q_b,p_prv,u_bdcv``, SI, gauge)
-the columns are plotted as they are. matplotlib with the Agg backend (no display needed).
+says otherwise), as the axis label states. From the simulate CSV
+(``t,x,v,p_a,p_b,q_a,q_b,p_prv,u_bdcv``, SI, gauge) the columns are plotted as they are.
+matplotlib with the Agg backend (no display needed).
 """
 
 from __future__ import annotations
 
-import csv
 from collections import defaultdict
+import csv
 from pathlib import Path
 from typing import Sequence
 
 from hydro_rig_sim.constants import ATMOSPHERIC_PRESSURE
 from hydro_rig_sim.errors import BagError
-from hydro_rig_sim.plotting import KINDS, SIGNALS, plot_signals
+from hydro_rig_sim.plotting import KINDS, plot_signals, SIGNALS
 
 
 def _classify(topic: str) -> tuple[str, str] | None:

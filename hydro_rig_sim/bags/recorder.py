@@ -1,4 +1,5 @@
-"""Live recorder: ``hydro_rig record`` - a small ``ros2 bag record`` for the rig's topics.
+"""
+Live recorder: ``hydro_rig record`` - a small ``ros2 bag record`` for the rig's topics.
 
 * Topics: by default every topic that a node named ``hydro_rig`` (any namespace) publishes and
   that is in the topic table; or the topics given (relative names are resolved against the rig
@@ -21,16 +22,16 @@
 from __future__ import annotations
 
 import collections
+from dataclasses import dataclass, field
 import os
+from pathlib import Path
 import signal
 import sys
 import threading
 import time
-from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Callable, Sequence, TextIO
 
-from .storage import BagError, BagWriter, TopicSpec, check_output_dir, qos_to_rosbags
+from .storage import BagError, BagWriter, check_output_dir, qos_to_rosbags, TopicSpec
 from .topics import CLOCK_TOPIC, NODE_NAME, resolve_topic, rig_topics
 
 DEFAULT_QUEUE_DEPTH = 10000
@@ -42,7 +43,7 @@ class RecordResult:
     path: Path
     counts: dict[str, int]
     elapsed_s: float
-    bytes: int
+    bytes: int  # noqa: A003 (public result field, read by bags/cli.py and benchmarks)
     stopped_by: str             # "duration" | "signal" | "shutdown"
     topics: list[str] = field(default_factory=list)
 
@@ -200,7 +201,8 @@ class Recorder:
             infos = publishers(topic)
             types = sorted({i.topic_type for i in infos})
             if len(types) != 1:
-                raise BagError(f'topic {topic} has publishers of several types: {", ".join(types)}')
+                raise BagError(f'topic {topic} has publishers of several types: '
+                               f'{", ".join(types)}')
             out.append((topic, types[0], infos))
         return out
 
@@ -345,7 +347,8 @@ class Recorder:
                             self._stop_reason or 'shutdown', [s.name for s in specs])
 
     def _print_progress(self, elapsed: float, bag: BagWriter, ns_prefix: str, final: bool) -> None:
-        """Progress: elapsed, MB written, messages per topic.
+        """
+        Progress: elapsed, MB written, messages per topic.
 
         On a terminal a block (one line per topic) redrawn in place; otherwise (log file, pipe)
         one line every 5 s and a final one.
@@ -369,9 +372,12 @@ class Recorder:
 
 
 def _record_executor(context):
-    """rclpy's C++ EventsExecutor when available (about 3x less CPU per message than the
-    Python SingleThreadedExecutor), else SingleThreadedExecutor. ``HYDRO_RIG_RECORD_EXECUTOR=
-    single`` forces the latter."""
+    """
+    Return rclpy's C++ EventsExecutor when available, else SingleThreadedExecutor.
+
+    EventsExecutor takes about 3x less CPU per message than the Python
+    SingleThreadedExecutor. ``HYDRO_RIG_RECORD_EXECUTOR=single`` forces the latter.
+    """
     from rclpy.executors import SingleThreadedExecutor
 
     if os.environ.get('HYDRO_RIG_RECORD_EXECUTOR', 'events') != 'single':
@@ -391,5 +397,5 @@ def _msg_class(msgtype: str):
 
 
 def record(out_dir: Path | str, topics: Sequence[str] = (), **kwargs) -> RecordResult:
-    """Convenience wrapper: ``Recorder(out_dir, topics, **kwargs).run()``."""
+    """Record: convenience wrapper for ``Recorder(out_dir, topics, **kwargs).run()``."""
     return Recorder(out_dir, topics, **kwargs).run()

@@ -1,4 +1,5 @@
-"""The rig's topics as the bag code needs them, read from the ROS helper's table.
+"""
+The rig's topics as the bag code needs them, read from the ROS helper's table.
 
 ``hydro_rig_sim.ros.topics`` owns the table (name, type, QoS); this module only adapts it:
 fully qualified names for a namespace, rosbags QoS objects, and which topics the node
@@ -30,7 +31,7 @@ class RigTopic:
         return resolve_topic(self.name, namespace)
 
     def offered_qos(self) -> Qos:
-        """The QoS a recorder sees for this publisher (see ``qos_as_discovered``)."""
+        """Return the QoS a recorder sees for this publisher (see ``qos_as_discovered``)."""
         return qos_as_discovered(qos_from_spec(self.reliable, self.depth, self.transient_local))
 
 
