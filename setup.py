@@ -1,4 +1,5 @@
-"""ament_python packaging of hydro_rig_sim.
+"""
+ament_python packaging of hydro_rig_sim.
 
 Built by colcon (``colcon build``: scripts go to lib/hydro_rig_sim/ so ``ros2 run`` finds
 them) or installed with pip (``make venv``: scripts go to the venv's bin/).
@@ -18,7 +19,8 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/config', sorted(glob('config/*.yaml') + glob('config/*.json'))),
+        ('share/' + package_name + '/config',
+         sorted(glob('config/*.yaml') + glob('config/*.json'))),
     ],
     # Runtime dependencies are pinned in requirements.txt (ROS 2 comes from ros-jazzy-* wheels
     # there, from apt/rosdep on a ROS install), so none are declared here.

@@ -1,11 +1,13 @@
-"""Benchmark of the plant integrator on the paper scenario (prints, asserts nothing).
+"""
+Benchmark of the plant integrator on the paper scenario (prints, asserts nothing).
 
 Real-time factor = simulated seconds per wall second of the compiled batch loop
 (median of repeated runs, JIT compilation excluded), single thread; RTF CPU uses the
 process's CPU time instead (steadier on a shared machine). Accuracy
 against scipy Radau (rtol 1e-10) on the same equations, commands and events.
-Requirement (issue 2, raised by issue 9 to 200): RTF >= 50 with impact time within 0.5 ms, steady values
-within 0.5 %, P_A frequency within 1 %, P_A peak-to-peak 1 s after impact within 5 %.
+Requirement (issue 2, raised by issue 9 to 200): RTF >= 50 with impact time within 0.5 ms,
+steady values within 0.5 %, P_A frequency within 1 %, P_A peak-to-peak 1 s after impact
+within 5 %.
 """
 from __future__ import annotations
 
@@ -15,8 +17,6 @@ import os
 import platform
 import statistics
 import time
-
-import numpy as np
 
 from hydro_rig_sim.analysis import summary
 from hydro_rig_sim.model import RigParameters
@@ -41,11 +41,12 @@ def limit_of(name):
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument('--duration', type=float, default=2.2, help='simulated seconds [s]')
     parser.add_argument('--repeats', type=int, default=7)
     parser.add_argument('--dt', type=float, nargs='*', default=None,
-                        help='integration steps to compare [s] (default: the configured dt, 0.5x and 0.2x)')
+                        help='integration steps to compare [s] '
+                             '(default: the configured dt, 0.5x and 0.2x)')
     args = parser.parse_args()
 
     scenario = load_scenario('paper')
@@ -67,7 +68,8 @@ def main() -> None:
           f"(RTF {args.duration / ref_wall:.2f}); impact {ref_summary['impact_time']:.6f} s, "
           f"f(P_A) {ref_summary['frequency_p_a']:.3f} Hz, "
           f"p-p(P_A, +1 s) {ref_summary['p2p_p_a_1s'] / 1e5:.4f} bar")
-    print('steady (reference): ' + ', '.join(f'{k} {v:.6g}' for k, v in ref_summary['steady'].items()))
+    print('steady (reference): '
+          + ', '.join(f'{k} {v:.6g}' for k, v in ref_summary['steady'].items()))
     print()
     header = f"{'dt [s]':>8} {'RTF median':>10} {'RTF min':>8} {'RTF CPU':>8}  " + '  '.join(
         f'{name:>14}' for name in compare(ref_summary, ref_summary))

@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Real-time benchmark of the hydro_rig node (1 kHz, every topic on).
+"""
+Real-time benchmark of the hydro_rig node (1 kHz, every topic on).
 
 Runs ``hydro_rig_node`` (``python -m hydro_rig_sim.ros.node``) as a separate
 process in wall-clock mode with the paper scenario and ground truth on, and
@@ -52,7 +53,7 @@ def _pct(values, q):
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    ap = argparse.ArgumentParser(description=__doc__.strip().split('\n')[0])
     ap.add_argument('--duration', type=float, default=30.0, help='measurement window [s]')
     ap.add_argument('--warmup', type=float, default=3.0, help='discarded start [s]')
     ap.add_argument('--runs', type=int, default=1, help='repeat and print each run + median')
@@ -218,7 +219,8 @@ def run_once(args) -> dict:
         'missed_total': int(last['ticks_missed']),
         'ticks_total': int(last['ticks']),
         'rtf_node': statistics.median(window_rtf) if window_rtf else float('nan'),
-        'rtf_stamps': (last_stamp - first_stamp) / (recv_wall1 - recv_wall0) if spans else float('nan'),
+        'rtf_stamps': ((last_stamp - first_stamp) / (recv_wall1 - recv_wall0) if spans
+                       else float('nan')),
         'samples_per_topic': int(statistics.median(stamped_counts)) if stamped_counts else 0,
         'topics': len(counts),
         'lost': lost, 'duplicated': dup, 'nonperiodic': nonperiodic,
@@ -264,7 +266,8 @@ def print_table(results, args):
         row = f'{label:40s}' + ''.join(f'{fmt.format(r[key]):>10s}' for r in results)
         if len(results) > 1:
             med = statistics.median(r[key] for r in results)
-            row += f'{fmt.format(type(r0[key])(med)) if isinstance(r0[key], int) else fmt.format(med):>10s}'
+            cell = fmt.format(type(r0[key])(med)) if isinstance(r0[key], int) else fmt.format(med)
+            row += f'{cell:>10s}'
         print(row)
     print('requirement: no sample lost or duplicated, p99 lag < 1000 us, CPU < 50 % of one core')
 

@@ -1,4 +1,5 @@
-"""Benchmark of `hydro_rig record` against a live node (prints, asserts nothing).
+"""
+Benchmark of `hydro_rig record` against a live node (prints, asserts nothing).
 
 Starts hydro_rig_node (paper scenario, every topic on, 1 kHz, wall clock) as a separate
 process, records every rig topic for --duration s with the Recorder, reads the bag back with
@@ -11,13 +12,13 @@ from __future__ import annotations
 
 import argparse
 import datetime
+from pathlib import Path
 import resource
 import signal
 import subprocess
 import sys
 import tempfile
 import time
-from pathlib import Path
 
 from hydro_rig_sim.bags.continuity import bag_continuity, format_continuity
 from hydro_rig_sim.bags.recorder import Recorder
@@ -28,7 +29,7 @@ RECORDING_QOS = Path(__file__).resolve().parents[1] / 'config' / 'recording.yaml
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument('--duration', type=float, default=60.0, help='recording length [s]')
     parser.add_argument('--recording-qos', action='store_true',
                         help='start the node with config/recording.yaml (publisher depth 5000)')
@@ -45,7 +46,9 @@ def main() -> None:
             cpu1, wall1 = resource.getrusage(resource.RUSAGE_SELF), time.monotonic()
             cpu = (cpu1.ru_utime + cpu1.ru_stime - cpu0.ru_utime - cpu0.ru_stime) / (wall1 - wall0)
             print(f'# bench_record  {datetime.date.today()}  1 kHz, paper scenario, all topics, '
-                  f'{args.duration:g} s, publisher depth {5000 if args.recording_qos else SAMPLE_HISTORY_DEPTH}, recorder CPU {100 * cpu:.0f} % of one core, '
+                  f'{args.duration:g} s, publisher depth '
+                  f'{5000 if args.recording_qos else SAMPLE_HISTORY_DEPTH}, '
+                  f'recorder CPU {100 * cpu:.0f} % of one core, '
                   f'{result.bytes / 1e6:.1f} MB')
             print(format_continuity(bag_continuity(out, PERIOD_NS)))
     finally:

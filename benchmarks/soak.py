@@ -1,4 +1,5 @@
-"""Soak benchmark: the rig node for an hour with a recorder on every topic (prints, asserts nothing).
+"""
+Soak benchmark: the rig node for an hour with a recorder on every topic (prints, asserts nothing).
 
 Starts ``hydro_rig_node`` (default parameters, paper scenario, wall clock, 1 kHz) and
 ``hydro_rig record`` (default arguments: every topic the node publishes) as separate
@@ -15,6 +16,7 @@ both).
 import argparse
 import datetime
 import os
+from pathlib import Path
 import platform
 import shutil
 import signal
@@ -22,12 +24,10 @@ import subprocess
 import sys
 import tempfile
 import time
-from pathlib import Path
-
-from rosbags.rosbag2 import Reader
-from rosbags.typesys import get_typestore, Stores
 
 from hydro_rig_sim.bags.continuity import bag_continuity, format_continuity
+from rosbags.rosbag2 import Reader
+from rosbags.typesys import get_typestore, Stores
 
 PERIOD_NS = 1_000_000
 WARM_UP_S = 60.0
@@ -73,7 +73,7 @@ def wait_for_text(path: Path, text: bytes, proc, timeout: float) -> None:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument('--duration', type=float, default=3600.0, help='recording length [s]')
     parser.add_argument('--sample-every', type=float, default=10.0,
                         help='memory/CPU sampling period [s]')
@@ -136,7 +136,8 @@ def main() -> None:
         print(f'node RSS: {warm[0][1] / 1024:.1f} MiB at {warm[0][0]:.0f} s -> '
               f'{warm[-1][1] / 1024:.1f} MiB at {warm[-1][0]:.0f} s '
               f'(growth {(warm[-1][1] - warm[0][1]) / 1024:+.1f} MiB); '
-              f'max {max(s[1] for s in samples) / 1024:.1f} MiB; node CPU {100 * cpu:.1f} % of a core')
+              f'max {max(s[1] for s in samples) / 1024:.1f} MiB; '
+              f'node CPU {100 * cpu:.1f} % of a core')
     missed = {k: v for k, v in diag.items() if 'miss' in k.lower() or 'tick' in k.lower()}
     print('node diagnostics at the end: ' + ('; '.join(f'{k} = {v}' for k, v in missed.items())
                                              or 'no /diagnostics in the bag'))
