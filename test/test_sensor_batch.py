@@ -10,7 +10,7 @@ from hydro_rig_sim.bags.batch import _profile_values
 from hydro_rig_sim.scenarios.profiles import Profile
 from hydro_rig_sim.sensor_batch import sample_run
 from hydro_rig_sim.sensors import default_sensor_parameters, SensorBank, SensorParameters
-from hypothesis import given, settings, strategies as st
+from hypothesis import assume, given, settings, strategies as st
 import numpy as np
 import pytest
 
@@ -66,8 +66,9 @@ def test_random_parameters_and_inputs(decimation, sigma, bias, quantization, ban
         p = SensorParameters(decimation=decimation, noise_sigma=sigma, bias=bias,
                              quantization=quantization, range_min=low, range_max=low + span,
                              bandwidth_hz=bandwidth)
+        p.validate('pressure')           # 'p_a' is a pressure sensor: its kind's limits too
     except ValueError:
-        return                           # no quantization step inside the range: invalid
+        assume(False)                    # outside the declared ranges: refused, not sampled
     _assert_same({'s': p, 'p_a': p}, 1000.0, seed, {'s': np.array(values),
                                                     'p_a': np.array(values[::-1])})
 
