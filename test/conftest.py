@@ -1,4 +1,5 @@
-"""Session-wide isolation for the test suite (packaging helper).
+"""
+Session-wide isolation for the test suite (packaging helper).
 
 Runs at import time, before any test module imports rclpy:
 * ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, so DDS never leaves loopback;
@@ -21,4 +22,5 @@ if not os.environ.get('NUMBA_CACHE_DIR'):
     if sys.prefix != sys.base_prefix:  # in a venv: same place as the Makefile uses
         os.environ['NUMBA_CACHE_DIR'] = os.path.join(sys.prefix, 'numba_cache')
     else:
-        os.environ['NUMBA_CACHE_DIR'] = os.path.join(tempfile.gettempdir(), 'hydro_rig_sim-numba-cache')
+        os.environ['NUMBA_CACHE_DIR'] = os.path.join(tempfile.gettempdir(),
+                                                     'hydro_rig_sim-numba-cache')

@@ -2,13 +2,12 @@
 
 import argparse
 
-import numpy as np
-import pytest
-
 from hydro_rig_sim.bags.cli import add_plot_parser
 from hydro_rig_sim.bags.offline import make_emulator, write_offline_bag
 from hydro_rig_sim.bags.plot import load_bag, load_csv, plot_file
 from hydro_rig_sim.bags.storage import BagError
+import numpy as np
+import pytest
 
 PNG_MAGIC = b'\x89PNG\r\n\x1a\n'
 

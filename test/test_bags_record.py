@@ -1,4 +1,5 @@
-"""Live recording from the rig node running as a separate process.
+"""
+Live recording from the rig node running as a separate process.
 
 The node (``python -m hydro_rig_sim.ros.node``) runs the paper scenario with publish_clock and
 real_time_factor 1; conftest gives this session its own ROS_DOMAIN_ID on loopback. Waiting is
@@ -6,22 +7,21 @@ always "until a condition holds, with a timeout", never a fixed sleep.
 """
 
 import os
+from pathlib import Path
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
-
-import pytest
-import yaml
-from mcap.reader import make_reader
-from rosbags.rosbag2 import Reader
-from rosbags.typesys import Stores, get_typestore
 
 from hydro_rig_sim.bags.offline import write_offline_bag
 from hydro_rig_sim.bags.recorder import Recorder
 from hydro_rig_sim.bags.storage import canonical_cdr, read_mcap_messages, recover_bag
 from hydro_rig_sim.ros.topics import TOPICS
+from mcap.reader import make_reader
+import pytest
+from rosbags.rosbag2 import Reader
+from rosbags.typesys import get_typestore, Stores
+import yaml
 
 TS = get_typestore(Stores.ROS2_JAZZY)
 SEED = 5
@@ -137,8 +137,12 @@ def test_metadata_qos_hashes_and_mcap_schemas(live_bag):
 
 
 def test_live_ground_truth_equals_offline_sample_for_sample(live_bag, tmp_path):
-    """Same scenario, seed and parameters: the offline writer reproduces every recorded
-    ground-truth message (stamped ones by stamp, Float64 ones as the same run of values)."""
+    """
+    Check that the offline writer reproduces every recorded ground-truth message.
+
+    Same scenario, seed and parameters; stamped messages are matched by stamp, Float64 ones
+    as the same run of values.
+    """
     path, _ = live_bag
     msgs, conns = _read(path)
     gt = {t: v for t, v in msgs.items() if t.startswith('/ground_truth/')}

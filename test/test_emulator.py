@@ -1,12 +1,11 @@
 """The ROS-free tick loop: command handling, scenario takeover, determinism."""
 import math
 
-import pytest
-
 from hydro_rig_sim.emulator import RigEmulator
 from hydro_rig_sim.model import Contact, RigParameters
 from hydro_rig_sim.scenarios import load_scenario
 from hydro_rig_sim.simulation import simulate
+import pytest
 
 
 def test_ticks_are_periodic_and_match_the_batch_simulation():

@@ -153,7 +153,8 @@ def test_topic_names_types_qos_and_service(h):
             name = pub.topic_name
             topic = TOPICS_BY_NAME.get(name) or TOPICS_BY_NAME[name.lstrip('/')]
             sample = topic.group in ('sensor', 'ground_truth', 'clock')
-            assert pub.qos_profile.depth == (SAMPLE_HISTORY_DEPTH if sample else 10), pub.topic_name
+            depth = SAMPLE_HISTORY_DEPTH if sample else 10
+            assert pub.qos_profile.depth == depth, pub.topic_name
             assert pub.qos_profile.reliability == ReliabilityPolicy.RELIABLE
     for info in h.probe.get_subscriptions_info_by_topic('/prv/command'):
         assert info.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT

@@ -5,17 +5,16 @@ from __future__ import annotations
 import fcntl
 import importlib.metadata
 import os
+from pathlib import Path
 import shutil
 import subprocess
 import sys
 import sysconfig
 import textwrap
 import xml.etree.ElementTree as ET
-from pathlib import Path
-
-import pytest
 
 from hydro_rig_sim.testing import isolated_dds
+import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 PKG = 'hydro_rig_sim'
@@ -108,7 +107,8 @@ def test_colcon_build_installs_ros_layout(tmp_path):
         _colcon(), '--log-base', str(tmp_path / 'log'),
         'build', '--base-paths', str(tmp_path / 'src'),
         '--build-base', str(tmp_path / 'build'), '--install-base', str(tmp_path / 'install'),
-        '--event-handlers', 'console_cohesion+', 'desktop_notification-', 'status-', 'terminal_title-',
+        '--event-handlers', 'console_cohesion+', 'desktop_notification-', 'status-',
+        'terminal_title-',
     ]
     proc = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, f'colcon build failed:\n{proc.stdout}\n{proc.stderr}'
@@ -117,7 +117,8 @@ def test_colcon_build_installs_ros_layout(tmp_path):
     prefix = tmp_path / 'install' / PKG
     for name, target in SCRIPTS.items():
         exe = prefix / 'lib' / PKG / name
-        assert exe.is_file() and os.access(exe, os.X_OK), f'{exe} missing; colcon output:\n{proc.stdout}'
+        assert exe.is_file() and os.access(exe, os.X_OK), (
+            f'{exe} missing; colcon output:\n{proc.stdout}')
         shebang = exe.read_text().splitlines()[0]
         assert shebang.startswith('#!') and Path(shebang[2:].strip()).exists(), shebang
     share = prefix / 'share' / PKG
@@ -165,7 +166,8 @@ def test_allocate_domain_id_locks_distinct_ids():
         second, fd2 = isolated_dds.allocate_domain_id()
         try:
             assert first != second
-            assert all(isolated_dds.DOMAIN_ID_MIN <= d <= isolated_dds.DOMAIN_ID_MAX for d in (first, second))
+            assert all(isolated_dds.DOMAIN_ID_MIN <= d <= isolated_dds.DOMAIN_ID_MAX
+                       for d in (first, second))
             assert _is_locked(first) and _is_locked(second)
             assert not os.get_inheritable(fd1)
         finally:
@@ -208,10 +210,12 @@ CHILD = textwrap.dedent("""
 
 @pytest.mark.parametrize('how', ['module', 'file'])
 def test_isolated_dds_cli_execs_with_lock_held(how):
-    env = {k: v for k, v in os.environ.items() if k not in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')}
+    env = {k: v for k, v in os.environ.items()
+           if k not in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')}
     launcher = (['-m', 'hydro_rig_sim.testing.isolated_dds'] if how == 'module'
                 else [str(REPO / PKG / 'testing' / 'isolated_dds.py')])
-    proc = subprocess.run([sys.executable, *launcher, '--', sys.executable, '-c', CHILD, str(REPO)],
+    proc = subprocess.run([sys.executable, *launcher, '--', sys.executable, '-c', CHILD,
+                           str(REPO)],
                           env=env, capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stderr
     domain, discovery, held = proc.stdout.split()

@@ -1,4 +1,5 @@
-"""Lossless by default: a recording survives 150 ms stalls of the recorder and of the node.
+"""
+Lossless by default: a recording survives 150 ms stalls of the recorder and of the node.
 
 The node (default parameters: sample publishers reliable, keep last 1000) and ``hydro_rig
 record`` (default arguments) run as separate processes; each is frozen with SIGSTOP for
