@@ -46,10 +46,13 @@ def main() -> None:
     print(f'# bench_prv  {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC  '
           f'{platform.machine()}  {os.cpu_count()} cores  load {os.getloadavg()[0]:.1f}')
     base = RigParameters.defaults()
+    # The dynamic PRV's outlet-volume mode needs dt <= 1.06e-4 s (validate); the lag runs at
+    # the default 1.25e-4 s.
+    dynamic = base.replace(prv_model=1, dt=1e-4)
     cases = [
-        ('paper', 'lag (default)', base),
-        ('paper', 'dynamic, well damped', base.replace(prv_model=1)),
-        ('paper', 'dynamic, lightly damped', base.replace(prv_model=1, prv_damping=400.0)),
+        ('paper', f'lag (default, dt {base.dt:g} s)', base),
+        ('paper', f'dynamic, well damped, dt {dynamic.dt:g} s', dynamic),
+        ('paper', 'dynamic, lightly damped', dynamic.replace(prv_damping=400.0)),
         ('lab', 'lab preset (config/lab.yaml)', load_parameters('config/lab.yaml')),
         ('lab', 'lab scenario, lag', base),
     ]
