@@ -579,3 +579,14 @@ def test_every_live_change_is_one_snapshot_swap(h):
     assert 'ground_truth/piston' in node.publisher_topics      # created before the swap
     with pytest.raises(TypeError):
         new.values['seed'] = 5                                  # snapshots are immutable
+
+
+def test_lab_preset_file_starts_the_node_with_the_dynamic_prv(h):
+    """Values valid together (prv_model 1 with its smaller dt) are not refused one by one."""
+    path = Path(__file__).resolve().parents[1] / 'config' / 'lab.yaml'
+    node = HydroRigNode(context=h.ctx, cli_args=['--ros-args', '--params-file', str(path)])
+    h.nodes.append(node)
+    assert node.config.rig.prv_model == 1.0 and node.config.rig.dt == 1e-4
+    node.step(50)
+    assert node.tick_count == 50
+    assert all(math.isfinite(v) for v in node.last_sample.truth.values())

@@ -85,12 +85,6 @@ def config_from_values(values: Mapping[str, Any],
     refused value is named even when the core's message names a derived quantity.
     """
     specs = _specs()
-    for name in explicit:          # one field at a time on the defaults: name the culprit
-        _check_alone(specs[name], values[name])
-    for name in explicit + tuple(specs):
-        reason = P.check_range(specs[name], values[name])
-        if reason:
-            raise ParameterError(reason)
     given = ', '.join(explicit) or 'the defaults'
     try:
         rig = P.rig_parameters({n: values[n] for n, s in specs.items() if s.group == 'plant'})
@@ -98,10 +92,23 @@ def config_from_values(values: Mapping[str, Any],
         for sensor in SENSOR_NAMES:
             fields = {s.field: values[n] for n, s in specs.items() if s.sensor == sensor}
             sensors[sensor] = P.sensor_parameters(sensor, fields)
+        failure = None
     except (ArithmeticError, ValueError, TypeError) as exc:
-        if isinstance(exc, ParameterError):
-            raise
-        raise ParameterError(f'{given}: refused ({_one_line(exc)})') from None
+        failure = exc
+    if failure is not None:
+        # Refused as a whole: name the user-set value that the core refuses on its own, so
+        # the error names it even when the core's message names a derived quantity. Values
+        # valid together (e.g. prv_model 1 with a smaller dt) are never checked alone.
+        for name in explicit:
+            _check_alone(specs[name], values[name])
+    for name in explicit + tuple(specs):
+        reason = P.check_range(specs[name], values[name])
+        if reason:
+            raise ParameterError(reason)
+    if failure is not None:
+        if isinstance(failure, ParameterError):
+            raise failure
+        raise ParameterError(f'{given}: refused ({_one_line(failure)})') from None
     config = NodeConfig(values, rig, sensors)
     if not config.publish_clock and config.real_time_factor != 1.0:
         raise ParameterError(
