@@ -41,6 +41,9 @@ def node(ctx):
 
 
 def _value_strategy(spec, descriptor):
+    if isinstance(spec.default, list):   # lockstep.wait_for: command topic names
+        return st.lists(st.sampled_from(['prv/command', 'bdcv/command']), min_size=1,
+                        max_size=2, unique=True)
     if isinstance(spec.default, bool):
         return st.booleans()
     if isinstance(spec.default, int):
