@@ -101,7 +101,7 @@ soak: $(STAMP)
 	$(DDS) python benchmarks/soak.py --duration $(SOAK_S)
 
 clean:
-	rm -rf build install log .pytest_cache *.egg-info $(VENV)/numba_cache
+	rm -rf build install log .pytest_cache *.egg-info $(VENV)/numba_cache   # numba caches, one folder per source hash
 	find . -path ./$(VENV) -prune -o -name __pycache__ -type d -prune -exec rm -rf {} +
 
 distclean: clean
