@@ -4,9 +4,18 @@ Drive the compiled model with a recording: P_PRV as the supply, the BDCV as reco
 The paper fed its simulation the measured P_PRV as the supply (Section V). Here the supply
 state P_s of eq. (1) is prescribed on each grid interval (t_k, t_k+1]: set to the mean of the
 two recorded samples and held (the PRV lag's setpoint equals it, so dP_s/dt = 0: a hold of the
-centred value, which does not add the half-sample delay of a plain hold). The compiled loop
-(``replay``) calls the model's own ``integrator.advance`` each interval. The simulated
-pressures and flows then pass through the emulated sensors' first-order low-pass
+centred value, which does not add the half-sample delay of a plain hold). ``replay`` calls
+the model's own compiled ``integrator.advance_ws`` each interval from Python: the call the
+batch bag writer (``integrator.run_samples``) makes per tick (the emulator's ``advance`` is the
+same with a fresh workspace), so a replay of the model's own bag with its parameters
+reproduces the recorded run. The loop is deliberately not compiled here: numba's cache
+(``cache=True``) is invalidated only by changes to the file that defines a function, not to
+the functions it calls from other files (numba docs, "Notes on Caching", cache limitations),
+so a loop compiled in this file inlines ``advance`` and kept running an earlier integrator
+after model/integrator.py was reworked (the replay then disagreed with bags written by the
+new one: 81 kPa of P_A residual where the sensor noise gives 15 kPa). The Python loop costs
+12.9 ms instead of 7.2 ms per 1150-tick replay (2026-12-14, machine under load). The
+simulated pressures and flows then pass through the emulated sensors' first-order low-pass
 (``sensors.py``; the bag does not carry the bandwidth, the default transmitters' is used) so
 that model and recording are compared behind the same sensor dynamics.
 """
@@ -17,13 +26,12 @@ import math
 
 from hydro_rig_sim.errors import ModelDivergedError
 from hydro_rig_sim.model import RigParameters, RigState
-from hydro_rig_sim.model.chamber import physical_pressure
-from hydro_rig_sim.model.integrator import advance, EVENT_COLUMNS, initial_contact, OK
+from hydro_rig_sim.model.integrator import (advance_ws, EVENT_COLUMNS, initial_contact,
+                                            new_workspace, OK)
 from hydro_rig_sim.model.parameters import PRV_LAG
 from hydro_rig_sim.model.plant import Coefficients, PA, PB, PS, QA, QB
 from hydro_rig_sim.model.rig import check_state, default_initial_state
 from hydro_rig_sim.sensors import default_sensor_parameters
-from numba import njit
 import numpy as np
 from scipy.signal import lfilter
 
@@ -31,7 +39,6 @@ from scipy.signal import lfilter
 OUTPUTS = ('p_a', 'p_b', 'q_a', 'q_b')
 
 
-@njit(cache=True)
 def replay(y, contact, period, supply, u_cmd, c, dt_max, n_out, out, events):
     """
     Advance y over n_out - 1 grid intervals; out[k] = (P_A, P_B, Q_A, Q_B) at t_k.
@@ -39,20 +46,17 @@ def replay(y, contact, period, supply, u_cmd, c, dt_max, n_out, out, events):
     supply[k] and u_cmd[k] act on (t_k, t_k+1]. Returns (status, rows_written).
     """
     n_events = 0
-    out[0, 0] = physical_pressure(y[PA], c.P_v)
-    out[0, 1] = physical_pressure(y[PB], c.P_v)
-    out[0, 2] = y[QA]
-    out[0, 3] = y[QB]
+    ws = new_workspace()
+    out[0] = (y[PA], y[PB], y[QA], y[QB])
     for k in range(n_out - 1):
         y[PS] = supply[k]
-        contact, n_events, status = advance(y, contact, k * period, period, supply[k],
-                                            u_cmd[k], c, dt_max, events, n_events)
+        contact, n_events, status = advance_ws(y, contact, k * period, period, supply[k],
+                                               u_cmd[k], c, dt_max, events, n_events, ws)
         if status != OK:
             return status, k + 1
-        out[k + 1, 0] = physical_pressure(y[PA], c.P_v)
-        out[k + 1, 1] = physical_pressure(y[PB], c.P_v)
-        out[k + 1, 2] = y[QA]
-        out[k + 1, 3] = y[QB]
+        out[k + 1] = (y[PA], y[PB], y[QA], y[QB])
+    # chamber.physical_pressure: the pressure states below the cavitation floor read as it.
+    np.maximum(out[:n_out, :2], c.P_v, out=out[:n_out, :2])
     return OK, n_out
 
 
@@ -104,7 +108,7 @@ def unfilter(y: np.ndarray, gain: float) -> np.ndarray:
 
 
 class Replayer:
-    """The recording's inputs prepared once; ``simulate(params)`` runs the compiled loop."""
+    """The recording's inputs prepared once; ``simulate(params)`` runs the replay."""
 
     def __init__(self, recording):
         self.recording = recording
