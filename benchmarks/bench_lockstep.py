@@ -114,7 +114,7 @@ def bench_dds(context, domain_id, ticks, runs):
 
 def main(argv=None):
     """Run both benchmarks and print the figures."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument('--ticks', type=int, default=3000, help='ticks per run (default 3000)')
     parser.add_argument('--runs', type=int, default=5, help='runs per figure (default 5)')
     args = parser.parse_args(argv)

@@ -39,7 +39,7 @@ def real_time_factors(cases, duration: float, repeats: int) -> list:
 
 def main() -> None:
     """Print the real-time factors of the lag and dynamic PRV."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument('--duration', type=float, default=3.0, help='simulated seconds [s]')
     parser.add_argument('--repeats', type=int, default=7)
     args = parser.parse_args()

@@ -114,7 +114,7 @@ def lab_mechanisms(lab: RigParameters, scenario: str = 'lab', duration: float = 
 
 def main(argv=None) -> int:
     """Print the frequency table as Markdown."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument('--scenario', default='paper', help='scenario of the simulated columns')
     parser.add_argument('--pressure', type=float, default=1.1e6,
                         help='gauge pressure of the linearisation [Pa] (default 11 bar)')

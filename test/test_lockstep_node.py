@@ -169,8 +169,14 @@ def test_two_runs_over_dds_are_bit_identical(hydro_rig_process, controller, ros_
         controller.samples.clear()
         matched(controller)
         controller.pub.publish(Float64(data=9e5))
-        spin_until(controller, lambda: len(controller.samples) >= 300, '300 samples')
-        runs.append(controller.samples[:300])
+
+        def from_start():
+            # The first rig's last samples may still arrive after it left: take this rig's
+            # own run, from its first tick (stamp T = 1 ms).
+            starts = [i for i, s in enumerate(controller.samples) if s[0] == 1_000_000]
+            return controller.samples[starts[-1]:starts[-1] + 300] if starts else []
+        spin_until(controller, lambda: len(from_start()) >= 300, '300 samples from t = T')
+        runs.append(from_start())
         rig.stop()
         rig.check()
         spin_until(controller, lambda: controller.pub.get_subscription_count() == 0,

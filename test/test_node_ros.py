@@ -177,25 +177,27 @@ def test_ground_truth_off_clock_on_and_qos_override(h):
 
 
 def test_namespace_remap_gives_a_second_rig(h):
-    rig0 = h.rig('seed:=1')
-    rig1 = h.rig('seed:=2', ns='/rig1')
-    assert rig1.get_fully_qualified_name() == '/rig1/hydro_rig'
+    rig0 = h.rig('seed:=1', ns='/remap_a')   # names of their own: other tests' nodes
+    # (and participants of processes they killed) share this domain's graph
+    rig1 = h.rig('seed:=2', ns='/remap_b')
+    assert rig1.get_fully_qualified_name() == '/remap_b/hydro_rig'
 
     def names(ns):
         return dict(h.probe.get_publisher_names_and_types_by_node('hydro_rig', ns))
-    h.spin_until(lambda: '/rig1/sensors/p_a' in names('/rig1') and '/sensors/p_a' in names('/'),
+    h.spin_until(lambda: ('/remap_b/sensors/p_a' in names('/remap_b')
+                          and '/remap_a/sensors/p_a' in names('/remap_a')),
                  what='both rigs in the graph')
-    assert '/rig1/ground_truth/piston' in names('/rig1')
-    assert '/diagnostics' in names('/rig1')                   # global by convention
-    srvs = dict(h.probe.get_service_names_and_types_by_node('hydro_rig', '/rig1'))
-    assert '/rig1/reset' in srvs
-    subs = dict(h.probe.get_subscriber_names_and_types_by_node('hydro_rig', '/rig1'))
-    assert {'/rig1/prv/command', '/rig1/bdcv/command'} <= subs.keys()
+    assert '/remap_b/ground_truth/piston' in names('/remap_b')
+    assert '/diagnostics' in names('/remap_b')                # global by convention
+    srvs = dict(h.probe.get_service_names_and_types_by_node('hydro_rig', '/remap_b'))
+    assert '/remap_b/reset' in srvs
+    subs = dict(h.probe.get_subscriber_names_and_types_by_node('hydro_rig', '/remap_b'))
+    assert {'/remap_b/prv/command', '/remap_b/bdcv/command'} <= subs.keys()
     # commands reach only the addressed rig
-    box0 = h.listen('/sensors/p_a', FluidPressure)
-    box1 = h.listen('/rig1/sensors/p_a', FluidPressure)
-    pub = h.probe.create_publisher(Float64, '/rig1/prv/command', 10)
-    _publish_until(h, pub, 2.0e6, lambda: rig1.command('prv') == 2.0e6, 'rig1 command')
+    box0 = h.listen('/remap_a/sensors/p_a', FluidPressure)
+    box1 = h.listen('/remap_b/sensors/p_a', FluidPressure)
+    pub = h.probe.create_publisher(Float64, '/remap_b/prv/command', 10)
+    _publish_until(h, pub, 2.0e6, lambda: rig1.command('prv') == 2.0e6, 'second rig command')
     assert rig0.command('prv') == 0.0
     h.wait_matched(rig0, ['sensors/p_a'])
     h.wait_matched(rig1, ['sensors/p_a'])
