@@ -18,7 +18,7 @@
     publish_ground_truth: true  # publish ground_truth/* (true plant state) besides sensors/* [bool]
     publish_clock: false  # publish /clock: simulation time starting at 0, stamps in simulation time, paced by real_time_factor; false = wall-clock pacing, stamps = node clock at start + k/sample_rate_hz [bool]
     real_time_factor: 1.0  # simulation speed relative to wall clock with publish_clock: 1 = real time, 10 = ten times faster, 0 = as fast as possible; must be 1 without publish_clock [-]
-    scenario: ''  # command profile played from start/reset: built-in name ('paper', 'reversal'), a scenario YAML path, or '' for none; a topic command takes over its input [-]
+    scenario: ''  # command profile played from start/reset: built-in name (paper, reversal, identification, reversal_cycles, lab), a scenario YAML path, or '' for none; a topic command takes over its input [-]
     prv:
       initial_setpoint: 0.0  # PRV outlet pressure setpoint at start/reset without a scenario, gauge [Pa] (P_PRV demand); 0..plant.p_prv_max
     bdcv:

@@ -21,6 +21,7 @@ from typing import Any, Dict, List, Mapping, Optional, Tuple
 from hydro_rig_sim.constants import ATMOSPHERIC_PRESSURE
 from hydro_rig_sim.errors import ParameterError
 from hydro_rig_sim.model import RigParameters
+from hydro_rig_sim.scenarios.scenario import BUILT_IN
 from hydro_rig_sim.sensors import default_sensor_parameters, SensorParameters
 from hydro_rig_sim.sensors.parameters import sensor_kind
 
@@ -83,9 +84,9 @@ def _node_specs() -> List[ParamSpec]:
                   '10 = ten times faster, 0 = as fast as possible; must be 1 without '
                   'publish_clock [-]', True, 'node', range=(0.0, 1000.0)),
         ParamSpec('scenario', '',
-                  "command profile played from start/reset: built-in name ('paper', "
-                  "'reversal'), a scenario YAML path, or '' for none; a topic command takes "
-                  'over its input [-]', True, 'node'),
+                  'command profile played from start/reset: built-in name '
+                  f"({', '.join(BUILT_IN)}), a scenario YAML path, or '' for none; a topic "
+                  'command takes over its input [-]', True, 'node'),
         ParamSpec('prv.initial_setpoint', 0.0,
                   'PRV outlet pressure setpoint at start/reset without a scenario, gauge '
                   '[Pa] (P_PRV demand); 0..plant.p_prv_max', True, 'node',
