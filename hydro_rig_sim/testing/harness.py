@@ -57,7 +57,7 @@ class HarnessTimeout(AssertionError):
     """A wait of the harness ran out of wall-clock time (names what did not arrive)."""
 
 
-def rig_parameter_overrides(scenario: Optional[str] = None, params: Optional[Dict] = None,
+def rig_parameter_values(scenario: Optional[str] = None, params: Optional[Dict] = None,
                             sensors: Optional[Dict] = None, seed: int = 0,
                             sample_rate_hz: float = 1000.0, ground_truth: bool = True,
                             node_params: Optional[Dict] = None) -> Dict[str, Any]:
@@ -109,7 +109,7 @@ class RigHarness:
             raise ValueError(f'timeout: must be > 0 s (got {timeout})')
         self.context = context
         self.timeout = float(timeout)
-        overrides = rig_parameter_overrides(scenario, params, sensors, seed, sample_rate_hz,
+        overrides = rig_parameter_values(scenario, params, sensors, seed, sample_rate_hz,
                                             ground_truth, node_params)
         self._rig = RigNodeAdapter(
             context, namespace, [_as_parameter(n, v) for n, v in overrides.items()])

@@ -18,7 +18,7 @@ import time
 from typing import Dict, Iterable, Optional
 
 from hydro_rig_sim.lockstep import check_wait_for
-from hydro_rig_sim.testing.harness import rig_parameter_overrides
+from hydro_rig_sim.testing.harness import rig_parameter_values
 from hydro_rig_sim.testing.isolated_dds import (DISCOVERY_RANGE, DISCOVERY_RANGE_VAR,
                                                 DOMAIN_ID_VAR)
 import yaml
@@ -46,7 +46,7 @@ class RigProcess:
         self.domain_id = int(domain_id)
         self.namespace = namespace
         self.workdir = Path(workdir)
-        values = rig_parameter_overrides(scenario, params, sensors, seed, sample_rate_hz,
+        values = rig_parameter_values(scenario, params, sensors, seed, sample_rate_hz,
                                          ground_truth, None)
         values['lockstep'] = bool(lockstep)
         topics = list(check_wait_for(wait_for))
