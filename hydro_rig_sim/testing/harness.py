@@ -58,9 +58,9 @@ class HarnessTimeout(AssertionError):
 
 
 def rig_parameter_values(scenario: Optional[str] = None, params: Optional[Dict] = None,
-                            sensors: Optional[Dict] = None, seed: int = 0,
-                            sample_rate_hz: float = 1000.0, ground_truth: bool = True,
-                            node_params: Optional[Dict] = None) -> Dict[str, Any]:
+                         sensors: Optional[Dict] = None, seed: int = 0,
+                         sample_rate_hz: float = 1000.0, ground_truth: bool = True,
+                         node_params: Optional[Dict] = None) -> Dict[str, Any]:
     """
     Map the ``hydro_rig`` marker's arguments to the rig node's ROS parameters.
 
@@ -110,7 +110,7 @@ class RigHarness:
         self.context = context
         self.timeout = float(timeout)
         overrides = rig_parameter_values(scenario, params, sensors, seed, sample_rate_hz,
-                                            ground_truth, node_params)
+                                         ground_truth, node_params)
         self._rig = RigNodeAdapter(
             context, namespace, [_as_parameter(n, v) for n, v in overrides.items()])
         self.node = self._rig.node

@@ -47,7 +47,7 @@ class RigProcess:
         self.namespace = namespace
         self.workdir = Path(workdir)
         values = rig_parameter_values(scenario, params, sensors, seed, sample_rate_hz,
-                                         ground_truth, None)
+                                      ground_truth, None)
         values['lockstep'] = bool(lockstep)
         topics = list(check_wait_for(wait_for))
         if topics:   # an empty array has no type in a parameter file
