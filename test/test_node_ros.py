@@ -127,15 +127,19 @@ def _publish_until(h, publisher, value, condition, what):
 
 # ------------------------------------------------------------------ graph
 def test_topic_names_types_qos_and_service(h):
-    node = h.rig()
-    expected_pubs = {'/' + t.name.lstrip('/'): t.type for t in TOPICS
+    ns = '/graph_check'       # of its own: other tests' nodes share this domain's graph
+    node = h.rig(ns=ns)
+
+    def full(name):
+        return name if name.startswith('/') else f'{ns}/{name}'
+    expected_pubs = {full(t.name): t.type for t in TOPICS
                      if t.direction == 'pub' and t.name != '/clock' and t.group != 'faults'}
-    expected_subs = {'/' + t.name: t.type for t in TOPICS if t.direction == 'sub'}
+    expected_subs = {full(t.name): t.type for t in TOPICS if t.direction == 'sub'}
 
     def graph():
-        pubs = dict(h.probe.get_publisher_names_and_types_by_node('hydro_rig', '/'))
-        subs = dict(h.probe.get_subscriber_names_and_types_by_node('hydro_rig', '/'))
-        srvs = dict(h.probe.get_service_names_and_types_by_node('hydro_rig', '/'))
+        pubs = dict(h.probe.get_publisher_names_and_types_by_node('hydro_rig', ns))
+        subs = dict(h.probe.get_subscriber_names_and_types_by_node('hydro_rig', ns))
+        srvs = dict(h.probe.get_service_names_and_types_by_node('hydro_rig', ns))
         return pubs, subs, srvs
 
     h.spin_until(lambda: expected_pubs.keys() <= graph()[0].keys(), what='publishers in the graph')
@@ -145,33 +149,36 @@ def test_topic_names_types_qos_and_service(h):
     assert '/clock' not in pubs                       # only with publish_clock
     for name, type_ in expected_subs.items():
         assert subs[name] == [type_], name
-    assert srvs['/reset'] == ['std_srvs/srv/Trigger']
-    for info in h.probe.get_publishers_info_by_topic('/sensors/p_a'):
+    assert srvs[f'{ns}/reset'] == ['std_srvs/srv/Trigger']
+    for info in h.probe.get_publishers_info_by_topic(f'{ns}/sensors/p_a'):
         assert info.qos_profile.reliability == ReliabilityPolicy.RELIABLE
     for pub in node.publishers:     # depth is not visible in the graph: ask the publishers
         if pub.topic_name != '/parameter_events':
             name = pub.topic_name
-            topic = TOPICS_BY_NAME.get(name) or TOPICS_BY_NAME[name.lstrip('/')]
+            topic = TOPICS_BY_NAME.get(name) or TOPICS_BY_NAME[name[len(ns) + 1:]]
             sample = topic.group in ('sensor', 'ground_truth', 'clock')
             depth = SAMPLE_HISTORY_DEPTH if sample else 10
             assert pub.qos_profile.depth == depth, pub.topic_name
             assert pub.qos_profile.reliability == ReliabilityPolicy.RELIABLE
-    for info in h.probe.get_subscriptions_info_by_topic('/prv/command'):
+    for info in h.probe.get_subscriptions_info_by_topic(f'{ns}/prv/command'):
         assert info.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
     assert node.get_name() == 'hydro_rig'
 
 
 def test_ground_truth_off_clock_on_and_qos_override(h):
+    # A namespace of its own: other tests' nodes (and participants of processes they killed)
+    # share this domain's graph, and the checks below ask the graph by node name and topic.
     node = h.rig('publish_ground_truth:=false', 'publish_clock:=true',
-                 'qos_overrides./sensors/p_a.publisher.reliability:=best_effort',
-                 'qos_overrides./sensors/p_a.publisher.depth:=50')
+                 'qos_overrides./gt_off/sensors/p_a.publisher.reliability:=best_effort',
+                 'qos_overrides./gt_off/sensors/p_a.publisher.depth:=50', ns='/gt_off')
 
     def pubs():
-        return dict(h.probe.get_publisher_names_and_types_by_node('hydro_rig', '/'))
-    h.spin_until(lambda: '/clock' in pubs() and '/sensors/q_b' in pubs(), what='publishers')
-    assert not any(name.startswith('/ground_truth/') for name in pubs())
+        return dict(h.probe.get_publisher_names_and_types_by_node('hydro_rig', '/gt_off'))
+    h.spin_until(lambda: '/clock' in pubs() and '/gt_off/sensors/q_b' in pubs(),
+                 what='publishers')
+    assert not any(name.startswith('/gt_off/ground_truth/') for name in pubs())
     assert pubs()['/clock'] == ['rosgraph_msgs/msg/Clock']
-    (info,) = h.probe.get_publishers_info_by_topic('/sensors/p_a')
+    (info,) = h.probe.get_publishers_info_by_topic('/gt_off/sensors/p_a')
     assert info.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
     assert node.publisher('sensors/p_a').qos_profile.depth == 50
 
