@@ -174,6 +174,8 @@ def test_lab_controller_over_dds(controller, tmp_path):
         code = rig.stop(signal.SIGINT)
     assert code == 0, rig.text()
     assert 'Traceback' not in rig.text()
+    # The node's Fast DDS writer profile was chosen and parsed (a bad one logs XMLPARSER).
+    assert 'Fast DDS writer heartbeat 50 ms' in rig.text() and 'XMLPARSER' not in rig.text()
 
 
 def _call(c, client, request, rig, timeout=60.0):
@@ -364,3 +366,6 @@ def test_colcon_installed_node_runs_with_the_installed_parameter_file(controller
     finally:
         code = rig.stop(signal.SIGINT)
     assert code == 0, rig.text()
+    # The Fast DDS writer profile is package data of the installed copy.
+    assert f'Fast DDS writer heartbeat 50 ms ({prefix}' in rig.text(), rig.text()
+    assert 'XMLPARSER' not in rig.text()

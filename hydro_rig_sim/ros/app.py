@@ -26,6 +26,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.utilities import remove_ros_args
 
+from .dds_profile import use_node_profile
 from .ticker import one_line
 
 PROG = 'hydro_rig_node'
@@ -129,6 +130,7 @@ def run(args: Optional[List[str]] = None) -> int:
         options = parse_args(argv)
     except ArgumentError as exc:
         return fail(exc)
+    dds_profile = use_node_profile()     # before rclpy.init(): Fast DDS reads it then
     try:
         rclpy.init(args=[PROG] + argv)
     except Exception as exc:  # noqa: B902 - malformed --ros-args
@@ -143,6 +145,7 @@ def run(args: Optional[List[str]] = None) -> int:
         else:
             node = HydroRigNode()
             node.start()
+        node.get_logger().info(dds_profile)
         node.on_fatal = lambda exc: rclpy.try_shutdown()
         guard_parameter_services(node)
         executor.add_node(node)

@@ -1,0 +1,44 @@
+"""
+The node's Fast DDS writer profile: heartbeats often enough to repair a stalled reader.
+
+``hydro_rig_node`` publishes every sample topic reliable with a 1000-sample history, so a
+reliable reader stalled for up to about a second still gets every sample.  The writer can
+only resend what a reader asks for, and a reader asks (ACKNACK) when it sees a HEARTBEAT;
+Fast DDS' periodic heartbeat is 3 s by default, longer than the history lasts at 1 kHz.
+Measured with ``test/test_record_stalls.py`` (three 150 ms SIGSTOPs of the recorder and three
+of the node in a 6 s recording): with the 3 s default 3 of 10 runs lost 1-22 samples on one
+topic; with 50 ms heartbeats 0 of 30.
+
+``use_node_profile`` points Fast DDS at ``fastdds_profile.xml`` (a default DataWriter
+profile that sets only the heartbeat period) through ``FASTRTPS_DEFAULT_PROFILES_FILE``,
+before ``rclpy.init()``.  A profile file of the user's own is left alone, as is any other
+RMW implementation.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import MutableMapping, Optional
+
+#: The environment variable Fast DDS 2.x reads its XML profiles from.
+PROFILES_ENV = 'FASTRTPS_DEFAULT_PROFILES_FILE'
+#: The profile shipped with the package (package data).
+PROFILE_PATH = Path(__file__).with_name('fastdds_profile.xml')
+#: RMW implementations built on Fast DDS ('' = the default, rmw_fastrtps_cpp).
+FASTDDS_RMWS = ('', 'rmw_fastrtps_cpp', 'rmw_fastrtps_dynamic_cpp')
+
+
+def use_node_profile(environ: Optional[MutableMapping[str, str]] = None) -> str:
+    """Select the node's writer profile in ``environ`` (os.environ); return what was chosen."""
+    env = os.environ if environ is None else environ
+    rmw = env.get('RMW_IMPLEMENTATION', '').strip()
+    if rmw not in FASTDDS_RMWS:
+        return f'{rmw}: no Fast DDS profile'
+    own = env.get(PROFILES_ENV, '')
+    if own:
+        return f'Fast DDS profiles from {PROFILES_ENV}={own} (yours)'
+    if not PROFILE_PATH.is_file():      # an install without the package data
+        return f'Fast DDS default writer heartbeat (no {PROFILE_PATH.name} in the package)'
+    env[PROFILES_ENV] = str(PROFILE_PATH)
+    return f'Fast DDS writer heartbeat 50 ms ({PROFILE_PATH})'
