@@ -8,9 +8,11 @@ model from (k-1)T to kT with the commands in force at the start of the tick
 """
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 import math
 
+from hydro_rig_sim.errors import ModelDivergedError
 from hydro_rig_sim.faults import FaultInjector, HEALTHY, label_statuses
 from hydro_rig_sim.model import Rig, RigParameters
 from hydro_rig_sim.model.rig import default_initial_state
@@ -168,6 +170,18 @@ class RigEmulator:
         for name in INPUTS:
             low, high = self._limits(name)
             self._commands[name] = min(max(self._commands[name], low), high)
+
+    def warm_up(self) -> None:
+        """
+        Compile what a tick runs (numba kernels, from their cache when warm) by ticking a copy.
+
+        The node calls it before it logs 'ready', so that its first tick is not the one that
+        compiles (about 14 s with a cold cache).  This emulator is left exactly as it was.
+        """
+        try:
+            copy.deepcopy(self).tick()
+        except ModelDivergedError:
+            pass        # the real first tick reports it
 
     def tick(self) -> TickSample:
         t0 = self.t

@@ -94,3 +94,22 @@ def test_closed_valve_stops_the_piston_and_reverse_moves_it_back():
     for _ in range(500):
         s = emu.tick()
     assert s.truth['v'] > 0.01
+
+
+def test_warm_up_leaves_the_emulator_as_it_was_and_compiles_what_ticks_use():
+    """RigEmulator.warm_up() (the node calls it before 'ready'): same samples as without it."""
+    from hydro_rig_sim.model import integrator
+    scenario = load_scenario('lab')    # scenario commands; noisy sensors, seeded
+    warmed = RigEmulator(scenario=scenario, seed=7)
+    plain = RigEmulator(scenario=scenario, seed=7)
+    warmed.tick()
+    plain.tick()
+    warmed.warm_up()
+    compiled = set(integrator.advance.signatures)
+    assert compiled                     # the integrator is compiled after warm_up()
+    for _ in range(50):
+        a, b = warmed.tick(), plain.tick()
+        assert (a.index, a.stamp_ns, a.truth, a.sensors) == (
+            b.index, b.stamp_ns, b.truth, b.sensors)
+    # warm_up() compiled the specialisation the ticks use: ticking compiled nothing new.
+    assert set(integrator.advance.signatures) == compiled

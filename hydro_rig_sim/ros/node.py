@@ -105,6 +105,7 @@ class HydroRigNode(Node):
         """Create the emulator, the publishers, subscriptions, service and the ticker."""
         cfg = self._live[0]
         self._emu, self._scenario_name = make_emulator(cfg)
+        self._emu.warm_up()     # compile now: 'ready' means ticking, not JIT in tick 1
         self._rmw = rclpy.get_rmw_implementation_identifier()
         self._diag_last = (time.monotonic_ns(), 0)
         self._status_last_ns = time.monotonic_ns()
@@ -342,8 +343,9 @@ class HydroRigNode(Node):
 
     def destroy_node(self):
         """Stop the tick thread, then destroy the node."""
-        if getattr(self, '_emu', None) is not None:
+        if getattr(self, '_ticker', None) is not None:     # (a failed _build may stop early)
             self.stop()
+        if getattr(self, '_gc', None) is not None:
             self._gc.uninstall()
         if getattr(self, '_live_view', None) is not None:
             self._live_view.close()
