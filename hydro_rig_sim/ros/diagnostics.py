@@ -22,9 +22,13 @@ Figures that a run does not have are left out, never invented: offline bags have
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+import math
 from typing import Dict, List, Optional, Tuple
 
 from hydro_rig_sim.constants import INPUTS
+from hydro_rig_sim.model import Contact
+
+from .pacing import quantile
 
 HARDWARE_ID = 'hydro_rig_sim'
 OK, WARN, ERROR, STALE = 0, 1, 2, 3   # DiagnosticStatus levels (bytes in the message)
@@ -52,6 +56,40 @@ class TimingFigures:
     gc_pause_max_ms_window: float = 0.0              # stall evidence (pacing.GcStats)
     gc_gen2_window: int = 0
     gc_gen2_total: int = 0
+
+
+def timing_figures(lag, gc_stats, real_time_factor: float, target: float, ticks_window: int,
+                   scheduling: str, lockstep: Tuple[Optional[int], Optional[int]] = (None, None)
+                   ) -> TimingFigures:
+    """
+    Take the window of ``lag`` (pacing.LagStats) and ``gc_stats`` (pacing.GcStats).
+
+    Both start a new window; ``lockstep`` is (window, total) lockstep timeouts or Nones.
+    """
+    window, window_missed = lag.take_window()
+    gc_pause_ns, gc_gen2 = gc_stats.take_window()
+    us = 1e-3
+    return TimingFigures(
+        real_time_factor=real_time_factor, real_time_factor_target=target,
+        ticks_window=ticks_window, ticks_missed=lag.missed, ticks_missed_window=window_missed,
+        lag_median_us_window=quantile(window, 0.5) * us,
+        lag_p99_us_window=quantile(window, 0.99) * us,
+        lag_max_us_window=(window[-1] if window else math.nan) * us,
+        lag_median_us_total=lag.quantile_ns(0.5) * us, lag_p99_us_total=lag.quantile_ns(0.99) * us,
+        lag_max_us_total=lag.max_ns * us, lag_samples_total=lag.count, scheduling=scheduling,
+        lockstep_timeouts_window=lockstep[0], lockstep_timeouts_total=lockstep[1],
+        gc_pause_max_ms_window=gc_pause_ns * 1e-6, gc_gen2_window=gc_gen2,
+        gc_gen2_total=gc_stats.collections[2])
+
+
+def status_line(sample, sim_time_s: float, real_time_factor: float) -> str:
+    """Return the node's one-line status: sim time, x, P_A, P_B, contact, real-time factor."""
+    if sample is None:
+        return f't={sim_time_s:.3f} s  (no sample)  rtf={real_time_factor:.2f}'
+    tr = sample.truth
+    return (f't={sim_time_s:8.3f} s  x={tr["x"] * 1e3:7.2f} mm  P_A={tr["p_a"] / 1e5:7.2f} bar  '
+            f'P_B={tr["p_b"] / 1e5:7.2f} bar  contact={Contact(tr["contact"]).name}  '
+            f'rtf={real_time_factor:.2f}')
 
 
 @dataclass(frozen=True)

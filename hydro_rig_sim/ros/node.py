@@ -1,19 +1,5 @@
 """
-``hydro_rig`` ROS 2 node: the rig emulator (RigEmulator) in real time.
-
-Module layout of the ROS shell (hydro_rig_sim/ros/)
-  topics.py, messages.py  the interface as data; TickSample -> messages / CDR bytes
-  params.py         parameter specs: names, defaults, descriptors, ranges, rig.yaml
-  config.py         NodeConfig: the immutable, validated snapshot of every parameter
-  param_binding.py  declaration, start-up overrides, live updates (public rclpy API only)
-  pacing.py         absolute-deadline loop, LagStats, GcStats (no ROS; clock injectable)
-  ticker.py         tick k: compute, encode, publish; the real-time tick thread
-  commands.py       raw command subscriptions, latest valid value per tick
-  diagnostics.py    one pure builder DiagnosticsSnapshot -> DiagnosticStatus list
-  live_view.py      optional Foxglove WebSocket live view (foxglove.port; no rclpy)
-  node.py           this file: the node class wiring them
-  lifecycle.py      the same node as an rclpy LifecycleNode (--lifecycle)
-  app.py            main(): arguments, robust spinning, bounded shutdown
+``hydro_rig`` ROS 2 node: the rig emulator (RigEmulator) in real time (modules: ros/__init__.py).
 
 Interface (relative names; see topics.py): subscribes prv/command, bdcv/command; publishes
 sensors/*, ground_truth/*, /diagnostics (1 Hz), /clock (publish_clock or lockstep); services
@@ -70,7 +56,7 @@ from .config import changed_sensors, make_emulator, NodeConfig
 from .live_view import start_live_view
 from .lockstep import LockstepDriver, RELIABLE_COMMANDS
 from .messages import cdr_matches_rmw
-from .pacing import GcStats, LagStats, quantile
+from .pacing import GcStats, LagStats
 from .ticker import one_line, Ticker
 from .topics import (CLOCK_TOPIC, DIAGNOSTICS_TOPIC, FAULTS_TOPIC, msg_class, qos_profile,
                      TOPICS, TOPICS_BY_NAME)
@@ -369,15 +355,8 @@ class HydroRigNode(Node):
 
     def status_line(self) -> str:
         """Return the one-line status (sim time, x, P_A, P_B, contact, real-time factor)."""
-        s = self.last_sample
-        sim_t = self.tick_count * self.period_ns / _NS
-        rtf = self._rtf_achieved
-        if s is None:
-            return f't={sim_t:.3f} s  (no sample)  rtf={rtf:.2f}'
-        tr = s.truth
-        return (f't={sim_t:8.3f} s  x={tr["x"] * 1e3:7.2f} mm  P_A={tr["p_a"] / 1e5:7.2f} bar  '
-                f'P_B={tr["p_b"] / 1e5:7.2f} bar  contact={Contact(tr["contact"]).name}  '
-                f'rtf={rtf:.2f}')
+        return D.status_line(self.last_sample, self.tick_count * self.period_ns / _NS,
+                             self._rtf_achieved)
 
     def diagnostics_snapshot(self, now_ns: Optional[int] = None) -> D.DiagnosticsSnapshot:
         """Return the figures of the window since the last call (and start a new window)."""
@@ -389,25 +368,12 @@ class HydroRigNode(Node):
         ticks = k - last_k
         if now_ns > last_ns:
             self._rtf_achieved = ticks * cfg.period_ns / (now_ns - last_ns)
-        lag = self._ticker.lag
-        window, window_missed = lag.take_window()
-        gc_pause, gc_gen2 = self._gc.take_window()
-        lockstep = self.lockstep_timeouts() if self.lockstep_timeouts is not None else (None, None)
-        us = 1e-3
-        timing = D.TimingFigures(
-            real_time_factor=self._rtf_achieved,
-            real_time_factor_target=(0.0 if cfg.lockstep   # lockstep: no speed target
-                                     else cfg.real_time_factor if cfg.publish_clock else 1.0),
-            ticks_window=ticks, ticks_missed=lag.missed, ticks_missed_window=window_missed,
-            lag_median_us_window=quantile(window, 0.5) * us,
-            lag_p99_us_window=quantile(window, 0.99) * us,
-            lag_max_us_window=(window[-1] if window else math.nan) * us,
-            lag_median_us_total=lag.quantile_ns(0.5) * us,
-            lag_p99_us_total=lag.quantile_ns(0.99) * us,
-            lag_max_us_total=lag.max_ns * us, lag_samples_total=lag.count,
-            scheduling=self._ticker.scheduling, lockstep_timeouts_window=lockstep[0],
-            lockstep_timeouts_total=lockstep[1], gc_pause_max_ms_window=gc_pause * 1e-6,
-            gc_gen2_window=gc_gen2, gc_gen2_total=self._gc.collections[2])
+        target = (0.0 if cfg.lockstep else   # lockstep: no speed target
+                  cfg.real_time_factor if cfg.publish_clock else 1.0)
+        timing = D.timing_figures(
+            self._ticker.lag, self._gc, self._rtf_achieved, target, ticks,
+            self._ticker.scheduling,
+            self.lockstep_timeouts() if self.lockstep_timeouts is not None else (None, None))
         windows = [cmd.take_window() for cmd in self._inputs.values()]
         refused, clamped = (sum(w[i] for w in windows) for i in (0, 1))
         s = self.last_sample
