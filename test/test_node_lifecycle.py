@@ -100,3 +100,39 @@ def test_configure_fails_cleanly_on_a_scenario_that_does_not_load(lc):
     response = h.call(change.call_async(ChangeState.Request(
         transition=Transition(id=Transition.TRANSITION_CONFIGURE))))
     assert not response.success and not bad.configured      # ... and refuse to configure
+
+
+def test_lockstep_lifecycle_node_steps_only_while_active(lc):
+    """--lifecycle with lockstep:=true: the step service ticks while active, refuses otherwise."""
+    from std_srvs.srv import Trigger
+    h, _, _, _ = lc
+    node = HydroRigLifecycleNode('rig_ls', context=h.ctx, cli_args=[
+        '--ros-args', '-p', 'lockstep:=true', '-p', 'publish_ground_truth:=false'])
+    h.nodes.append(node)
+    h.executor.add_node(node)
+    change = h.probe.create_client(ChangeState, '/rig_ls/change_state')
+    h.spin_until(change.service_is_ready, what='rig_ls lifecycle service')
+
+    def transition(tid):
+        return h.call(change.call_async(ChangeState.Request(transition=Transition(id=tid))))
+
+    assert transition(Transition.TRANSITION_CONFIGURE).success
+    step = h.probe.create_client(Trigger, '/step')    # relative 'step'
+    h.spin_until(step.service_is_ready, what='the step service after configure')
+    box = h.listen('/sensors/p_a', FluidPressure, RELIABLE)
+    h.wait_matched(node, ['sensors/p_a'])
+    inactive = h.call(step.call_async(Trigger.Request()))
+    assert not inactive.success and 'inactive' in inactive.message and node.tick_count == 0
+    assert transition(Transition.TRANSITION_ACTIVATE).success
+    for k in (1, 2, 3):
+        answer = h.call(step.call_async(Trigger.Request()))
+        assert answer.success and f'tick {k}' in answer.message, answer.message
+    h.spin_until(lambda: len(box) == 3, 30.0, 'three lockstep samples')
+    stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in box]
+    assert stamps == [1_000_000, 2_000_000, 3_000_000]       # k*T from 0, no wall clock
+    assert transition(Transition.TRANSITION_DEACTIVATE).success
+    refused = h.call(step.call_async(Trigger.Request()))
+    assert not refused.success and node.tick_count == 3       # no ticks while inactive
+    assert transition(Transition.TRANSITION_ACTIVATE).success  # time continues
+    assert h.call(step.call_async(Trigger.Request())).success and node.tick_count == 4
+    node.stop()

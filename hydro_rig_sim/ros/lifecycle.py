@@ -9,7 +9,8 @@ The standard ROS 2 state machine, as a real rig driver would be managed:
   reset service are created; a bad parameter (e.g. a scenario that does not load)
   fails the transition with one logged line.
 * activate: publishers enabled, the real-time tick thread starts.
-* deactivate: the tick thread stops (no ticking, no samples while inactive).
+* deactivate: the tick thread stops (no ticking, no samples while inactive); in lockstep
+  the ``step`` service answers success=false while inactive.
 * cleanup: everything configure created is destroyed (back to unconfigured).
 * shutdown: as cleanup, from any primary state.
 
@@ -68,6 +69,7 @@ class HydroRigLifecycleNode(HydroRigNode, LifecycleNode):
             self.get_logger().error(f'configure failed: {exc}')
             self._teardown()
             return TransitionCallbackReturn.FAILURE
+        self.lockstep.pause()           # inactive: the step service refuses until activate
         return super().on_configure(state)
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:

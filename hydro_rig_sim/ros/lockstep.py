@@ -52,7 +52,7 @@ class LockstepDriver:
         self.barrier = LockstepBarrier(cfg.lockstep_wait_for if cfg.lockstep else ())
         self._node, self._ticker, self._clock_pub = node, ticker, clock_pub
         self._timeout_ns = int(round(cfg.lockstep_timeout * _NS))
-        self._auto = False
+        self._auto = self._paused = False
         self._waiting_since_ns = time.monotonic_ns()
         self._window_timeouts = 0
         self._last_log_ns: Optional[int] = None
@@ -65,7 +65,7 @@ class LockstepDriver:
         """Advance on the barrier and the guard from now on (the node process, not a harness)."""
         if not self.enabled:
             raise RuntimeError('lockstep driver started without lockstep:=true')
-        self._auto = True
+        self._auto, self._paused = True, False
         self._waiting_since_ns = time.monotonic_ns()
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         if not self.barrier.topics:   # only `step` advances: announce t = 0 now
@@ -75,6 +75,13 @@ class LockstepDriver:
             self._timers.append(self._node.create_timer(period, self._check_guard, clock=steady))
         self._timers.append(self._node.create_timer(
             DIAGNOSTICS_TIMER_S, self._housekeeping, clock=steady))
+
+    def pause(self) -> None:
+        """Stop advancing (node stopped, lifecycle deactivate) until ``begin()`` again."""
+        self._auto, self._paused = False, True
+        for timer in self._timers:
+            self._node.destroy_timer(timer)
+        self._timers = []
 
     def wrap(self, command_input):
         """Return the subscription callback: apply the command, then record its arrival."""
@@ -140,6 +147,10 @@ class LockstepDriver:
             response.message = ('not in lockstep mode: the node runs on the wall clock '
                                 '(start it with -p lockstep:=true)')
             return response
+        if self._paused:
+            response.success = False
+            response.message = 'the node is stopped or inactive: no ticks (activate it first)'
+            return response
         n = self._node.config.steps_per_call
         for _ in range(n):
             self.tick()
@@ -151,7 +162,5 @@ class LockstepDriver:
 
     def destroy(self) -> None:
         """Destroy the timers and the ``step`` service (lifecycle cleanup)."""
-        for timer in self._timers:
-            self._node.destroy_timer(timer)
-        self._timers = []
+        self.pause()
         self._node.destroy_service(self._service)

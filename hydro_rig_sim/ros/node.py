@@ -323,7 +323,9 @@ class HydroRigNode(Node):
             self._ticker.start()
 
     def stop(self, timeout: float = 5.0) -> None:
-        """Stop the tick thread and wait for it (at most ``timeout`` s)."""
+        """Stop the tick thread and wait for it (at most ``timeout`` s); pause lockstep."""
+        if self._emu is not None and getattr(self, '_lockstep', None) is not None:
+            self._lockstep.pause()
         if self.running:
             self._ticker.stop(timeout)
 
