@@ -91,7 +91,8 @@ run: $(STAMP)
 bench: $(STAMP)
 	$(DDS) bash -c 'set -e; python benchmarks/bench_model.py; python benchmarks/bench_bags.py; \
 	  python benchmarks/bench_dataset.py; \
-	  python benchmarks/bench_node.py; python benchmarks/bench_record.py; \
+	  python benchmarks/bench_node.py; python benchmarks/bench_publish.py; \
+	  python benchmarks/bench_record.py; \
 	  python benchmarks/bench_faults.py; \
 	  python benchmarks/bench_record.py --recording-qos; \
 	  python benchmarks/bench_lockstep.py'
