@@ -28,6 +28,7 @@ import struct
 from typing import Any, Iterator, List, Tuple
 
 from builtin_interfaces.msg import Time
+from hydro_rig_sim.constants import ATMOSPHERIC_PRESSURE
 from sensor_msgs.msg import FluidPressure, JointState
 from std_msgs.msg import Float64, Header
 
@@ -36,7 +37,8 @@ from .topics import (FLOW_NAMES, GROUND_TRUTH_TOPICS, PISTON_JOINT_NAME,
 
 _NS = 1_000_000_000
 
-DEFAULT_AMBIENT_PRESSURE = 101325.0  # Pa
+#: Pa; added to gauge pressures for the absolute FluidPressure (parameter ambient_pressure).
+DEFAULT_AMBIENT_PRESSURE = ATMOSPHERIC_PRESSURE
 
 # Field kinds produced by the mapping.
 PRESSURE, FLOW, PISTON = 'pressure', 'flow', 'piston'
@@ -199,8 +201,9 @@ def cdr_matches_rmw() -> bool:
                             variances=dict.fromkeys(names, 4.0))
     stamp = 1_234_567_890_123_456_789
     try:
-        for (_, msg), (_, data) in zip(tick_messages(probe, stamp, 101325.0, True),
-                                       tick_messages_serialized(probe, stamp, 101325.0, True)):
+        for (_, msg), (_, data) in zip(
+                tick_messages(probe, stamp, DEFAULT_AMBIENT_PRESSURE, True),
+                tick_messages_serialized(probe, stamp, DEFAULT_AMBIENT_PRESSURE, True)):
             ref = serialize_message(msg)
             back = deserialize_message(data, type(msg))
             if ref[:4] != data[:4] or len(ref) != len(data) or back != msg:
