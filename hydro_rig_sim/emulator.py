@@ -12,14 +12,13 @@ import copy
 from dataclasses import dataclass
 import math
 
+from hydro_rig_sim.constants import command_limits, INPUTS
 from hydro_rig_sim.errors import ModelDivergedError
 from hydro_rig_sim.faults import FaultInjector, HEALTHY, label_statuses
 from hydro_rig_sim.model import Rig, RigParameters
 from hydro_rig_sim.model.rig import default_initial_state
 from hydro_rig_sim.scenarios import Scenario
 from hydro_rig_sim.sensors import default_sensor_parameters, SensorBank, SensorParameters
-
-INPUTS = ('prv', 'bdcv')
 
 
 @dataclass(frozen=True)
@@ -73,7 +72,7 @@ class RigEmulator:
         return self._command('bdcv', value, received_at)
 
     def _limits(self, name):
-        return (0.0, self.rig.params.p_prv_max) if name == 'prv' else (-1.0, 1.0)
+        return command_limits(name, self.rig.params.p_prv_max)
 
     def _check(self, name, value):
         low, high = self._limits(name)

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import math
 from typing import Any, Dict, List, Mapping, Optional, Tuple
 
-from hydro_rig_sim.constants import ATMOSPHERIC_PRESSURE
+from hydro_rig_sim.constants import ATMOSPHERIC_PRESSURE, BDCV_COMMAND_RANGE, PRV_SETPOINT_MIN
 from hydro_rig_sim.errors import ParameterError
 from hydro_rig_sim.model import RigParameters
 from hydro_rig_sim.scenarios.scenario import BUILT_IN
@@ -90,10 +90,10 @@ def _node_specs() -> List[ParamSpec]:
         ParamSpec('prv.initial_setpoint', 0.0,
                   'PRV outlet pressure setpoint at start/reset without a scenario, gauge '
                   '[Pa] (P_PRV demand); 0..plant.p_prv_max', True, 'node',
-                  range=(0.0, INF)),
+                  range=(PRV_SETPOINT_MIN, INF)),
         ParamSpec('bdcv.initial_command', 1.0,
                   'BDCV spool command at start/reset without a scenario [-] (+1: supply->A, '
-                  'B->tank; -1: reversed; 0: closed)', True, 'node', range=(-1.0, 1.0)),
+                  'B->tank; -1: reversed; 0: closed)', True, 'node', range=BDCV_COMMAND_RANGE),
         ParamSpec('realtime_priority', 0,
                   'SCHED_FIFO priority of the tick thread (1..99; needs CAP_SYS_NICE or an '
                   'rtprio limit, else a warning and normal scheduling); 0 = normal scheduling. '
