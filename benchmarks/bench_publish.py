@@ -11,7 +11,9 @@ sample topic (reliable, like a recorder).  Prints CPU microseconds per tick for
 * the whole tick path with no reader matched;
 * the whole tick path with one reader matched, and the part of it spent inside rclpy's
   ``publish`` calls (the DDS write: Fast DDS hands each sample to the reader's shared-memory
-  queue in the calling thread).
+  queue in the calling thread; the rest of the difference is Fast DDS' own threads);
+* the same paced at 1 kHz (sleeping between ticks, as the node does, without its final
+  spin-wait): what a tick costs when its caches have gone cold since the last one.
 
 At 1 kHz, N us per tick is N/10 % of one core.  Asserts nothing.  Needs a private
 ROS_DOMAIN_ID and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (``make bench`` sets both; by hand
@@ -102,6 +104,20 @@ def main(argv=None) -> int:
         finally:
             Publisher.publish = publish
         rows.append((f'  of which inside publish ({len(topics)} messages)', spent[0] / n / 1e3))
+
+        def paced(k):
+            # As in the node's loop, but sleeping right up to each 1 ms deadline (no spin):
+            # caches and branch predictors go cold between ticks.
+            t = time.monotonic_ns()
+            for _ in range(k):
+                node.step(1)
+                t += 1_000_000
+                pause = t - time.monotonic_ns()
+                if pause > 0:
+                    time.sleep(pause * 1e-9)
+
+        rows.append(('tick path, one reader, paced at 1 kHz (no spin)',
+                     cpu_us_per_tick(paced, min(n, 10000))))
         node.destroy_node()
     finally:
         if reader is not None:
