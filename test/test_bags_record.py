@@ -237,15 +237,18 @@ def test_sigkill_leaves_readable_mcap_and_recover(node, tmp_path):
     proc = subprocess.Popen(_record_cmd(out, '--quiet'), stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE)
     try:
-        sizes = []
+        seen = [0]
 
-        def two_chunks():                      # two closed chunks on disk
+        def messages_on_disk():
+            # More than 1000 messages readable: at least one closed chunk (the file grows by
+            # its header, schemas and channels first, so a size change alone is not a chunk).
             size = _size(_storage(out))
-            if size and (not sizes or size != sizes[-1]):
-                sizes.append(size)
-            return len(sizes) >= 2 or proc.poll() is not None
+            if proc.poll() is not None or size == seen[0]:
+                return proc.poll() is not None
+            seen[0] = size
+            return sum(1 for _ in read_mcap_messages(_storage(out))) > 1000
 
-        wait_for(two_chunks, 60, 'two chunks in the file')
+        wait_for(messages_on_disk, 60, 'a closed chunk of over 1000 messages in the file')
         assert proc.poll() is None, proc.communicate()
         proc.kill()                                          # SIGKILL: no cleanup at all
         proc.wait(10)
