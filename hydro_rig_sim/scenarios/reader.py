@@ -55,12 +55,8 @@ def read_profile(data, where: str, low: float, high: float, warnings: list):
     base = _points(data, where, low, high) if 'points' in data else None
     if 'segments' not in data:
         return base
-    segments = data['segments']
-    if not isinstance(segments, list) or not segments:
-        raise ScenarioError(f'{where}.segments: must be a non-empty list of segment mappings')
-    if len(segments) > MAX_SEGMENTS:
-        raise ScenarioError(f'{where}.segments: {len(segments)} segments, more than the limit '
-                            f'of {MAX_SEGMENTS}')
+    segments = _sized_list(data['segments'], f'{where}.segments', 'segment mappings',
+                           'segments', MAX_SEGMENTS)
     parsed, end, bits = [], 0.0, 0
     for i, item in enumerate(segments):
         segment = _segment(item, f'{where}.segments[{i}]', end)
@@ -75,17 +71,22 @@ def read_profile(data, where: str, low: float, high: float, warnings: list):
     return Segments(tuple(parsed), base, low, high)
 
 
+def _sized_list(value, where: str, items: str, noun: str, limit: int) -> list:
+    """Return ``value`` if it is a non-empty list of at most ``limit`` items; else refuse it."""
+    if not isinstance(value, list) or not value:
+        raise ScenarioError(f'{where}: must be a non-empty list of {items}')
+    if len(value) > limit:
+        raise ScenarioError(f'{where}: {len(value)} {noun}, more than the limit of {limit}')
+    return value
+
+
 def _points(data, where, low, high) -> Profile:
     interpolation = data.get('interpolation', 'step')
     if interpolation not in ('step', 'linear'):
         raise ScenarioError(f"{where}.interpolation: must be 'step' or 'linear' "
                             f'(got {interpolation!r})')
-    points = data['points']
-    if not isinstance(points, list) or not points:
-        raise ScenarioError(f'{where}.points: must be a non-empty list of [t, value]')
-    if len(points) > MAX_POINTS:
-        raise ScenarioError(f'{where}.points: {len(points)} points, more than the limit of '
-                            f'{MAX_POINTS}')
+    points = _sized_list(data['points'], f'{where}.points', '[t, value]', 'points',
+                         MAX_POINTS)
     times, values = [], []
     for i, point in enumerate(points):
         if not isinstance(point, (list, tuple)) or len(point) != 2:
