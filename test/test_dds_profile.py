@@ -44,6 +44,7 @@ def test_the_profile_sets_a_heartbeat_well_inside_the_writer_history():
     assert [w.get('is_default_profile') for w in writers] == ['true']
     hb = writers[0].find(f'{NS}times/{NS}heartbeatPeriod')
     period_s = int(hb.find(f'{NS}sec').text) + int(hb.find(f'{NS}nanosec').text) * 1e-9
+    assert dds_profile.heartbeat_period_s() == period_s      # what the start-up line reports
     history_s = SAMPLE_HISTORY_DEPTH / 1000.0
     assert 0 < period_s <= history_s / 10
     # Only timing: the ROS QoS of every topic stays the node's own.

@@ -7,7 +7,7 @@ only resend what a reader asks for, and a reader asks (ACKNACK) when it sees a H
 Fast DDS' periodic heartbeat is 3 s by default, longer than the history lasts at 1 kHz.
 Measured with ``test/test_record_stalls.py`` (three 150 ms SIGSTOPs of the recorder and three
 of the node in a 6 s recording): with the 3 s default 3 of 10 runs lost 1-22 samples on one
-topic; with 50 ms heartbeats 0 of 30.
+topic; with 50 ms heartbeats none of 45 (2026-12-14).
 
 ``use_node_profile`` points Fast DDS at ``fastdds_profile.xml`` (a default DataWriter
 profile that sets only the heartbeat period) through ``FASTRTPS_DEFAULT_PROFILES_FILE``,
@@ -20,6 +20,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 from typing import MutableMapping, Optional
+import xml.etree.ElementTree as ET
 
 #: The environment variable Fast DDS 2.x reads its XML profiles from.
 PROFILES_ENV = 'FASTRTPS_DEFAULT_PROFILES_FILE'
@@ -27,6 +28,15 @@ PROFILES_ENV = 'FASTRTPS_DEFAULT_PROFILES_FILE'
 PROFILE_PATH = Path(__file__).with_name('fastdds_profile.xml')
 #: RMW implementations built on Fast DDS ('' = the default, rmw_fastrtps_cpp).
 FASTDDS_RMWS = ('', 'rmw_fastrtps_cpp', 'rmw_fastrtps_dynamic_cpp')
+_NS = '{http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles}'
+
+
+def heartbeat_period_s(path: Path = PROFILE_PATH) -> float:
+    """Return the heartbeat period [s] of the default DataWriter profile in ``path``."""
+    writer = next(w for w in ET.parse(path).getroot().findall(f'{_NS}data_writer')
+                  if w.get('is_default_profile') == 'true')
+    period = writer.find(f'{_NS}times/{_NS}heartbeatPeriod')
+    return int(period.find(f'{_NS}sec').text) + int(period.find(f'{_NS}nanosec').text) * 1e-9
 
 
 def use_node_profile(environ: Optional[MutableMapping[str, str]] = None) -> str:
@@ -41,4 +51,4 @@ def use_node_profile(environ: Optional[MutableMapping[str, str]] = None) -> str:
     if not PROFILE_PATH.is_file():      # an install without the package data
         return f'Fast DDS default writer heartbeat (no {PROFILE_PATH.name} in the package)'
     env[PROFILES_ENV] = str(PROFILE_PATH)
-    return f'Fast DDS writer heartbeat 50 ms ({PROFILE_PATH})'
+    return f'Fast DDS writer heartbeat {heartbeat_period_s() * 1e3:g} ms ({PROFILE_PATH})'
