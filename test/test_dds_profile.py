@@ -2,8 +2,8 @@
 
 import xml.etree.ElementTree as ET
 
-from hydro_rig_sim.ros import dds_profile
-from hydro_rig_sim.ros.dds_profile import PROFILE_PATH, PROFILES_ENV, use_node_profile
+from hydro_rig_sim.interface import dds_profile
+from hydro_rig_sim.interface.dds_profile import PROFILE_PATH, PROFILES_ENV, use_node_profile
 
 NS = '{http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles}'
 
@@ -49,3 +49,15 @@ def test_the_profile_sets_a_heartbeat_well_inside_the_writer_history():
     assert 0 < period_s <= history_s / 10
     # Only timing: the ROS QoS of every topic stays the node's own.
     assert writers[0].find(f'{NS}qos') is None and writers[0].find(f'{NS}topic') is None
+
+
+def test_the_profile_announces_participants_well_inside_the_lockstep_settle_window():
+    """A rig started beside a running recorder must find it before sample 0 (doc/lockstep.md)."""
+    from hydro_rig_sim.ros.lockstep import SETTLE_S
+    root = ET.parse(PROFILE_PATH).getroot()
+    participants = root.findall(f'{NS}participant')
+    assert [p.get('is_default_profile') for p in participants] == ['true']
+    config = participants[0].find(f'{NS}rtps/{NS}builtin/{NS}discovery_config')
+    assert [c.tag for c in config] == [f'{NS}leaseAnnouncement']    # only the announcements
+    period_s = dds_profile.announcement_period_s()
+    assert 0 < period_s <= SETTLE_S / 4

@@ -17,7 +17,7 @@ import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import FluidPressure
 from std_msgs.msg import Float64
@@ -129,6 +129,28 @@ def test_subscription_of_another_participant_gets_sample_0(hydro_rig, ros_contex
         assert got == [0, 1_000_000, 2_000_000, 3_000_000]
     finally:
         executor.shutdown(timeout_sec=1.0)
+        listener.destroy_node()
+        other.try_shutdown()
+
+
+def test_discovery_waits_for_every_subscription_the_rig_can_match(hydro_rig, ros_context):
+    """A default-QoS subscription counts; one the rig's volatile writer cannot serve does not."""
+    from hydro_rig_sim.ros.lockstep import Discovery
+    other = Context()
+    rclpy.init(context=other, domain_id=ros_context.get_domain_id())
+    listener = Node('recorder_like', context=other)
+    try:
+        listener.create_subscription(FluidPressure, 'sensors/p_a', lambda m: None, 10)
+        listener.create_subscription(FluidPressure, 'sensors/p_b', lambda m: None, QoSProfile(
+            depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        rig = hydro_rig.node
+        hydro_rig.spin_until(lambda: all(rig.get_subscriptions_info_by_topic(t) for t in
+                                         ('/sensors/p_a', '/sensors/p_b')),
+                             'the graph to show both subscriptions')
+        discovery = Discovery(rig, lambda: ())
+        assert discovery.subscriptions_to_match(rig.publisher('sensors/p_a')) == 1
+        assert discovery.subscriptions_to_match(rig.publisher('sensors/p_b')) == 0
+    finally:
         listener.destroy_node()
         other.try_shutdown()
 

@@ -367,6 +367,7 @@ def test_colcon_installed_node_runs_with_the_installed_parameter_file(controller
     finally:
         code = rig.stop(signal.SIGINT)
     assert code == 0, rig.text()
-    # The Fast DDS writer profile is package data of the installed copy.
-    assert f'Fast DDS writer heartbeat 50 ms ({prefix}' in rig.text(), rig.text()
+    # The Fast DDS profile is package data of the installed copy.
+    assert 'Fast DDS writer heartbeat 50 ms, participant announcements every 100 ms ' \
+        f'({prefix}' in rig.text(), rig.text()
     assert 'XMLPARSER' not in rig.text()

@@ -146,22 +146,14 @@ def test_recipe_keeps_every_sample_from_sample_0(ros_context, ros_domain_id, tmp
     table = format_continuity(report)
     stamped = {t: c for t, c in report.items() if c.stamped}
     assert report['/prv/command'].messages == N, table
-    samples = [c.messages for t, c in report.items() if t not in ('/prv/command', '/diagnostics')]
-    kept = set(samples) | ({0} if len(samples) < STAMPED + len(UNSTAMPED) else set())
     for topic, c in stamped.items():
         assert (c.gaps, c.missing, c.duplicates) == (0, 0, 0), f'{topic}\n{table}'
-    if kept != {N + 1} and len(kept) <= 2 and max(kept) - min(kept) <= 1:
-        # The known defect (doc/recording.md, "Known problem"): every sample topic holds
-        # the same contiguous run, and the samples before it (or after it) never arrive.
-        # Anything else (a gap, a repeat, a topic short on its own) fails above or below.
-        pytest.xfail(f'known recorder loss: {sorted(kept)} of {N + 1} samples kept\n{table}')
     assert len(stamped) == STAMPED, table
     for topic, c in stamped.items():
         assert (c.first_ns, c.last_ns) == (0, N * PERIOD_NS), f'{topic}\n{table}'
         assert c.messages == N + 1, f'{topic}\n{table}'
     for topic in UNSTAMPED:
         assert report[topic].messages == N + 1, f'{topic}\n{table}'
-    assert report['/prv/command'].messages == N, table
     info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
     clock = info['custom_data']['hydro_rig_sim.clock']
     assert clock == ('sim' if sim_time else 'receive (system)')

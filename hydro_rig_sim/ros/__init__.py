@@ -23,5 +23,4 @@ Modules
   lockstep.py       lockstep mode: the barrier, the step service, the timeout guard
   lifecycle.py      the same node as an rclpy LifecycleNode (--lifecycle)
   app.py            main(): arguments, robust spinning, bounded shutdown
-  dds_profile.py    the node's Fast DDS writer profile (heartbeats; fastdds_profile.xml)
 """

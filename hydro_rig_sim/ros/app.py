@@ -29,6 +29,7 @@ import threading
 from typing import List, Optional, Sequence
 
 from hydro_rig_sim.errors import HydroRigError, one_line
+from hydro_rig_sim.interface.dds_profile import use_node_profile
 from rcl_interfaces.msg import ParameterType, SetParametersResult
 from rcl_interfaces.srv import SetParameters, SetParametersAtomically
 import rclpy
@@ -36,7 +37,6 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.utilities import remove_ros_args
 
 from ._impl.rate_limit import RateLimitedLog
-from .dds_profile import use_node_profile
 
 PROG = 'hydro_rig_node'
 STOP_TIMEOUT_S = 1.0

@@ -89,16 +89,31 @@ class Discovery:
                 if publishers == 0:
                     out.append(f'a publisher on {name}')
         for pub in self._sample_publishers():
-            expected = sum(
-                1 for info in node.get_subscriptions_info_by_topic(pub.topic_name)
-                if qos_check_compatible(pub.qos_profile, info.qos_profile)[0]
-                != QoSCompatibility.ERROR)
+            expected = self.subscriptions_to_match(pub)
             matched = pub.get_subscription_count()
             counts += [expected, matched]
             if matched < expected:
                 out.append(f'{pub.topic_name} to match the subscriptions on the graph '
                            f'({matched} of {expected})')
         return out, tuple(counts)
+
+    def subscriptions_to_match(self, publisher) -> int:
+        """
+        Count the subscriptions the graph shows on ``publisher``'s topic that it can match.
+
+        Judged against the QoS the graph shows for the publisher itself, i.e. what DDS
+        offers: ``publisher.qos_profile`` is the request, whose 0 deadline and lease mean
+        "infinite" and whose system-default liveliness means automatic, and
+        ``qos_check_compatible`` reads those as incompatible with every subscription.
+        Until the graph shows the publisher, every subscription counts.
+        """
+        node = self._node
+        me = (node.get_name(), node.get_namespace())
+        offered = [i.qos_profile for i in node.get_publishers_info_by_topic(publisher.topic_name)
+                   if (i.node_name, i.node_namespace) == me]
+        return sum(1 for info in node.get_subscriptions_info_by_topic(publisher.topic_name)
+                   if not offered or qos_check_compatible(offered[0], info.qos_profile)[0]
+                   != QoSCompatibility.ERROR)
 
     def _sample_publishers(self):
         node = self._node
