@@ -95,7 +95,8 @@ bench: $(STAMP)
 	  python benchmarks/bench_record.py; \
 	  python benchmarks/bench_faults.py; \
 	  python benchmarks/bench_record.py --recording-qos; \
-	  python benchmarks/bench_lockstep.py; \
+	  python benchmarks/bench_lockstep.py; python benchmarks/bench_discovery.py; \
+	  python benchmarks/bench_record_lockstep.py; \
 	  python benchmarks/bench_console.py; \
 	  python benchmarks/bench_calibrate_coverage.py'
 
