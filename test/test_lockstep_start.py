@@ -134,7 +134,7 @@ def test_subscription_of_another_participant_gets_sample_0(hydro_rig, ros_contex
 
 
 def test_discovery_waits_for_every_subscription_the_rig_can_match(hydro_rig, ros_context):
-    """A default-QoS subscription counts; one the rig's volatile writer cannot serve does not."""
+    """A default-QoS subscription counts; one the rig's writer cannot serve (QoS, type) does not."""
     from hydro_rig_sim.ros.lockstep import Discovery
     other = Context()
     rclpy.init(context=other, domain_id=ros_context.get_domain_id())
@@ -143,13 +143,15 @@ def test_discovery_waits_for_every_subscription_the_rig_can_match(hydro_rig, ros
         listener.create_subscription(FluidPressure, 'sensors/p_a', lambda m: None, 10)
         listener.create_subscription(FluidPressure, 'sensors/p_b', lambda m: None, QoSProfile(
             depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        listener.create_subscription(Float64, 'sensors/p_prv', lambda m: None, 10)  # wrong type
         rig = hydro_rig.node
         hydro_rig.spin_until(lambda: all(rig.get_subscriptions_info_by_topic(t) for t in
-                                         ('/sensors/p_a', '/sensors/p_b')),
-                             'the graph to show both subscriptions')
+                                         ('/sensors/p_a', '/sensors/p_b', '/sensors/p_prv')),
+                             'the graph to show the three subscriptions')
         discovery = Discovery(rig, lambda: ())
         assert discovery.subscriptions_to_match(rig.publisher('sensors/p_a')) == 1
         assert discovery.subscriptions_to_match(rig.publisher('sensors/p_b')) == 0
+        assert discovery.subscriptions_to_match(rig.publisher('sensors/p_prv')) == 0
     finally:
         listener.destroy_node()
         other.try_shutdown()

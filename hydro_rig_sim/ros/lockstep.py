@@ -101,19 +101,21 @@ class Discovery:
         """
         Count the subscriptions the graph shows on ``publisher``'s topic that it can match.
 
-        Judged against the QoS the graph shows for the publisher itself, i.e. what DDS
-        offers: ``publisher.qos_profile`` is the request, whose 0 deadline and lease mean
-        "infinite" and whose system-default liveliness means automatic, and
-        ``qos_check_compatible`` reads those as incompatible with every subscription.
+        Judged against what the graph shows for the publisher itself, i.e. what DDS offers:
+        its type, and its QoS (``publisher.qos_profile`` is the request, whose 0 deadline and
+        lease mean "infinite" and whose system-default liveliness means automatic, and
+        ``qos_check_compatible`` reads those as incompatible with every subscription).
         Until the graph shows the publisher, every subscription counts.
         """
         node = self._node
         me = (node.get_name(), node.get_namespace())
-        offered = [i.qos_profile for i in node.get_publishers_info_by_topic(publisher.topic_name)
+        offered = [i for i in node.get_publishers_info_by_topic(publisher.topic_name)
                    if (i.node_name, i.node_namespace) == me]
         return sum(1 for info in node.get_subscriptions_info_by_topic(publisher.topic_name)
-                   if not offered or qos_check_compatible(offered[0], info.qos_profile)[0]
-                   != QoSCompatibility.ERROR)
+                   if not offered or (info.topic_type == offered[0].topic_type
+                                      and qos_check_compatible(offered[0].qos_profile,
+                                                               info.qos_profile)[0]
+                                      != QoSCompatibility.ERROR))
 
     def _sample_publishers(self):
         node = self._node
