@@ -134,7 +134,7 @@ def test_subscription_of_another_participant_gets_sample_0(hydro_rig, ros_contex
 
 
 def test_discovery_waits_for_every_subscription_the_rig_can_match(hydro_rig, ros_context):
-    """A default-QoS subscription counts; one the rig's writer cannot serve (QoS, type) does not."""
+    """A default-QoS subscription counts; one the rig's writer cannot serve (QoS, type) not."""
     from hydro_rig_sim.ros.lockstep import Discovery
     other = Context()
     rclpy.init(context=other, domain_id=ros_context.get_domain_id())
