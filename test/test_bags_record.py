@@ -85,8 +85,12 @@ def _stamp(msgtype, raw):
 @pytest.fixture(scope='module')
 def live_bag(node, tmp_path_factory):
     out = tmp_path_factory.mktemp('live') / 'live_sim'
+    environ = dict(os.environ)
     rec = Recorder(out, duration=2.0, wait=30.0, use_sim_time=True, progress=None)
     result = rec.run()
+    # its Fast DDS profile is selected for its own participant only: a process started from
+    # here later must not inherit it as the user's own
+    assert dict(os.environ) == environ
     return out, result
 
 

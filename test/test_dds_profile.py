@@ -61,3 +61,14 @@ def test_the_profile_announces_participants_well_inside_the_lockstep_settle_wind
     assert [c.tag for c in config] == [f'{NS}leaseAnnouncement']    # only the announcements
     period_s = dds_profile.announcement_period_s()
     assert 0 < period_s <= SETTLE_S / 4
+
+
+def test_node_profile_selects_the_profile_only_inside_the_block():
+    env = {}
+    with dds_profile.node_profile(env) as note:
+        assert env == {PROFILES_ENV: str(PROFILE_PATH)} and '100 ms' in note
+    assert env == {}
+    env = {PROFILES_ENV: '/lab/own_profiles.xml'}
+    with dds_profile.node_profile(env):
+        assert env == {PROFILES_ENV: '/lab/own_profiles.xml'}
+    assert env == {PROFILES_ENV: '/lab/own_profiles.xml'}

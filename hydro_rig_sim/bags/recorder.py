@@ -38,7 +38,7 @@ import time
 from typing import Callable, Sequence, TextIO
 
 from hydro_rig_sim.errors import BagError
-from hydro_rig_sim.interface.dds_profile import use_node_profile
+from hydro_rig_sim.interface.dds_profile import node_profile
 from hydro_rig_sim.interface.topics import CLOCK_TOPIC, msg_class
 from hydro_rig_sim.rosbag.mcap_storage import DEFAULT_CHUNK_BYTES
 from hydro_rig_sim.rosbag.writer import BagWriter, check_output_dir
@@ -118,9 +118,6 @@ class Recorder:
         if self.install_signal_handlers and threading.current_thread() is threading.main_thread():
             for sig in (signal.SIGINT, signal.SIGTERM):
                 old_handlers[sig] = signal.signal(sig, lambda *_: self.stop('signal'))
-        # before the process's first participant: announce every 100 ms, so that a lockstep
-        # rig started after the recorder finds its subscriptions before sample 0
-        use_node_profile()
         import rclpy
         from rclpy.signals import SignalHandlerOptions
 
@@ -170,9 +167,12 @@ class Recorder:
         from rclpy.node import Node
         from rclpy.parameter import Parameter
 
-        node = Node(f'hydro_rig_recorder_{os.getpid()}', context=context,
-                    start_parameter_services=False,
-                    parameter_overrides=[Parameter('use_sim_time', value=self.use_sim_time)])
+        # the participant announces every 100 ms, so that a lockstep rig started after the
+        # recorder finds its subscriptions before sample 0 (doc/recording.md)
+        with node_profile():
+            node = Node(f'hydro_rig_recorder_{os.getpid()}', context=context,
+                        start_parameter_services=False,
+                        parameter_overrides=[Parameter('use_sim_time', value=self.use_sim_time)])
         executor = _record_executor(context)
         queue: collections.deque = collections.deque()
         clock = node.get_clock()

@@ -17,15 +17,16 @@ takes).  The profile's participants announce every 100 ms, so a lockstep rig sta
 
 ``use_node_profile`` points Fast DDS at ``fastdds_profile.xml`` (a default participant profile
 and a default DataWriter profile, timing only) through ``FASTRTPS_DEFAULT_PROFILES_FILE``,
-before ``rclpy.init()``: the node and the recorder call it.  A profile file of the user's own
+before the first participant: the node calls it, the recorder uses :func:`node_profile`.  A profile file of the user's own
 is left alone, as is any other RMW implementation.
 """
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 import os
 from pathlib import Path
-from typing import MutableMapping, Optional
+from typing import Iterator, MutableMapping, Optional
 import xml.etree.ElementTree as ET
 
 #: The environment variable Fast DDS 2.x reads its XML profiles from.
@@ -70,3 +71,24 @@ def use_node_profile(environ: Optional[MutableMapping[str, str]] = None) -> str:
     env[PROFILES_ENV] = str(PROFILE_PATH)
     return (f'Fast DDS writer heartbeat {heartbeat_period_s() * 1e3:g} ms, participant '
             f'announcements every {announcement_period_s() * 1e3:g} ms ({PROFILE_PATH})')
+
+
+@contextmanager
+def node_profile(environ: Optional[MutableMapping[str, str]] = None) -> Iterator[str]:
+    """
+    Select the profile (:func:`use_node_profile`) while the block runs; restore it after.
+
+    For a participant created inside a process that goes on (``hydro_rig record`` run from a
+    test): Fast DDS reads the variable when the process creates its first participant
+    (rmw_fastrtps creates it with the first node), and the process's later children must not
+    inherit it as if it were the user's own.
+    """
+    env = os.environ if environ is None else environ
+    before = env.get(PROFILES_ENV)
+    try:
+        yield use_node_profile(env)
+    finally:
+        if before is None:
+            env.pop(PROFILES_ENV, None)
+        else:
+            env[PROFILES_ENV] = before
