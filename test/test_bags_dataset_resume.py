@@ -14,7 +14,7 @@ import tempfile
 
 from hydro_rig_sim.bags.dataset import build_cases, run_dataset
 from hydro_rig_sim.errors import BagError
-from hypothesis import given, HealthCheck, settings, strategies as st
+from hypothesis import example, given, HealthCheck, settings, strategies as st
 import pyarrow.parquet as pq
 import pytest
 from rosbags.rosbag2 import Reader
@@ -78,7 +78,8 @@ def _damage(out, kind, pick):
         (out / '.partial-0123' / record.stem).mkdir(parents=True, exist_ok=True)
     elif kind == 'stale record of another case':     # a complete case of another dataset
         other = record.with_name('case_0042.json')
-        shutil.copy(record, other)
+        if record != other:                           # (pick may hit the stale one itself)
+            shutil.copy(record, other)
 
 
 def _check_exact(out, d, res):
@@ -108,7 +109,15 @@ def _check_exact(out, d, res):
             assert table.num_rows == ticks + 1
 
 
-@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+ONE = {'seeds': [0], 'sweep': None, 'duration': 0.01, 'sample_rate_hz': 1000.0}
+
+
+@settings(max_examples=12, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow])
+@example(first={**ONE, 'fmt': 'parquet'}, second={**ONE, 'fmt': 'bag'}, same=False,
+         damage=['delete a record'], pick=0)          # no index.parquet of the first run
+@example(first={**ONE, 'fmt': 'bag'}, second={**ONE, 'fmt': 'bag'}, same=True, pick=1,
+         damage=['stale record of another case'] * 2)
 @given(first=definitions, second=definitions, same=st.booleans(),
        damage=st.lists(st.sampled_from(DAMAGE), max_size=3), pick=st.integers(0, 10))
 def test_resume_runs_exactly_the_asked_cases_or_refuses_in_one_line(

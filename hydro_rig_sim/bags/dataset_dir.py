@@ -252,3 +252,5 @@ def write_index(out: Path, rows: list[dict], columns: list[str], header: dict,
         write_parquet_index(out / 'index.parquet',
                             [{k: v for k, v in r.items() if k != 'definition'} for r in rows],
                             columns)
+    else:             # an earlier --format parquet run's (resumed: none of its cases complete)
+        (out / 'index.parquet').unlink(missing_ok=True)
