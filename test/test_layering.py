@@ -25,7 +25,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 #: Lowest first. Names are relative to the package ('' is the package itself).
 LAYERS: Tuple[Tuple[str, ...], ...] = (
-    ('', 'units', 'numba_cache', 'constants', 'errors', 'bounds', 'yaml_files', 'extras'),
+    ('', 'units', 'numba_cache', 'constants', 'errors', 'bounds', 'yaml_files', 'extras',
+     'random_streams'),
     ('model',),
     ('sensors', 'faults', 'parameter_files'),
     ('scenarios',),

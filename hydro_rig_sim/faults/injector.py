@@ -11,22 +11,21 @@ Stacked faults compose to finite values: each fault's output is limited to the f
 of finite operations can form inf - inf or inf * 0 (two ``scale`` faults 1e308 and 0 give 0,
 two ``noise`` faults of 1e308 a reading at a range end); the final saturation is NaN-safe
 (``bounds.saturate``: a NaN reads range_max). Every random draw comes from the fault's
-own stream, ``numpy.random.SeedSequence(seed, spawn_key=(FAULT_STREAM_KEY, *sha256(id)))``:
-the same seed gives the same faults to the bit, and adding a fault does not change another's draws.
+own stream, ``random_streams.named_stream(seed, id, (FAULT_STREAM_KEY,))``: the same seed gives
+the same faults to the bit, and adding a fault does not change another's draws.
 """
 from __future__ import annotations
 
 from collections import deque
 import dataclasses
-import hashlib
 import sys
 from typing import NamedTuple
 
 from hydro_rig_sim.bounds import saturate
 from hydro_rig_sim.errors import ScenarioError
 from hydro_rig_sim.faults.schema import Fault, MAX_DELAY_S, MAX_FAULTS, PLANT
+from hydro_rig_sim.random_streams import named_stream
 from hydro_rig_sim.units import NS_PER_S
-import numpy as np
 
 #: First spawn-key word of the fault streams (the sensor noise streams use other keys).
 FAULT_STREAM_KEY = 0x46415554
@@ -71,20 +70,12 @@ class FaultStatus(NamedTuple):
     magnitude: float   # the kind's magnitude in force (0, or 1 for factors, while inactive)
 
 
-def fault_stream(seed: int, fault_id: str) -> np.random.Generator:
-    """Return the fault's own PCG64 stream, derived from the run seed and its id."""
-    digest = hashlib.sha256(fault_id.encode()).digest()
-    key = (FAULT_STREAM_KEY,) + tuple(int.from_bytes(digest[i:i + 4], 'little')
-                                      for i in range(0, 16, 4))
-    return np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=key)))
-
-
 class _SensorFault:
     __slots__ = ('fault', 'rng', 'held', 'previous', 'history', 'order', 'depth', 'last_out')
 
     def __init__(self, fault: Fault, seed: int, period: float):
         self.fault = fault
-        self.rng = fault_stream(seed, fault.id)
+        self.rng = named_stream(seed, fault.id, (FAULT_STREAM_KEY,))
         self.held = None                        # stuck: the value repeated
         self.previous = None                    # stuck: the last reading before onset
         self.depth = int(round(MAX_DELAY_S / period)) + 2 if fault.kind == 'delay' else 0

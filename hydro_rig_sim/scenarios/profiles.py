@@ -43,9 +43,9 @@ from __future__ import annotations
 
 from bisect import bisect_right
 from dataclasses import dataclass, field
-import hashlib
 import math
 
+from hydro_rig_sim.random_streams import named_stream
 import numpy as np
 
 #: Documented limits of a scenario file (refused beyond them with a one-line error).
@@ -160,13 +160,6 @@ class Chirp:
     phase: float = 0.0
     kind = 'chirp'
 
-    def instantaneous_frequency(self, tau: float) -> float:
-        """f(tau) [Hz], the derivative of the phase over 2 pi."""
-        r = tau / self.duration
-        if self.sweep == 'linear':
-            return self.f0 + (self.f1 - self.f0) * r
-        return math.exp(math.log(self.f0) + self._log_ratio() * r)
-
     def _log_ratio(self) -> float:
         """Return k = ln(f1 / f0) as a difference of logs (the ratio itself may overflow)."""
         return math.log(self.f1) - math.log(self.f0)
@@ -218,12 +211,6 @@ def schroeder_phases(amplitudes) -> tuple:
                  for k in range(len(shares)))
 
 
-def _stream(seed: int, name: str) -> np.random.Generator:
-    digest = hashlib.sha256(name.encode()).digest()
-    key = tuple(int.from_bytes(digest[i:i + 4], 'little') for i in range(0, 16, 4))
-    return np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=key)))
-
-
 @dataclass(frozen=True)
 class Multisine:
     """Sum of sines at ``frequencies`` [Hz] with ``amplitudes``; random or Schroeder phases."""
@@ -242,7 +229,7 @@ class Multisine:
         if self.phases == 'schroeder':
             values = schroeder_phases(self.amplitudes)
         else:
-            rng = _stream(int(self.seed), 'multisine')
+            rng = named_stream(int(self.seed), 'multisine')
             values = tuple(float(p) for p in rng.uniform(0.0, 2.0 * math.pi,
                                                          len(self.frequencies)))
         object.__setattr__(self, 'phase_values', values)
@@ -268,7 +255,7 @@ def lfsr_bits(register_length: int, count: int, seed: int = 0) -> bytes:
     n = int(register_length)
     taps = LFSR_TAPS[n]
     period = (1 << n) - 1
-    state = 1 + int(_stream(int(seed), 'prbs').integers(0, period))   # never all zeros
+    state = 1 + int(named_stream(int(seed), 'prbs').integers(0, period))   # never all zeros
     shifts = [n - t for t in taps]
     out = bytearray(count)
     for i in range(count):

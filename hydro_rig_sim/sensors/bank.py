@@ -22,14 +22,12 @@ range limits of each rig sensor's kind (pressure or flow, by name). Errors: bad 
 :class:`hydro_rig_sim.errors.ParameterError` with a one-line message naming the field; a
 non-finite truth input raises a plain ``ValueError`` (a bug to be seen, not a user error).
 
-Reproducibility: every sensor owns a ``numpy.random.Generator`` (PCG64) seeded from
-``SeedSequence(seed, spawn_key=<sha256 of the sensor name>)``, so its stream depends only on
-the bank seed and its own name; :meth:`SensorBank.reset` recreates the generators.
+Reproducibility: every sensor owns the stream ``random_streams.named_stream(seed, name)``, which
+depends only on the bank seed and its own name; :meth:`SensorBank.reset` recreates the streams.
 """
 
 from __future__ import annotations
 
-import hashlib
 import math
 import numbers
 import operator
@@ -37,14 +35,10 @@ from typing import Any, Mapping
 
 from hydro_rig_sim.bounds import saturate
 from hydro_rig_sim.errors import ParameterError
+from hydro_rig_sim.random_streams import named_stream
 from hydro_rig_sim.sensors.parameters import sensor_kind, SensorParameters
 from numba.extending import register_jitable
 import numpy as np
-
-
-def _name_spawn_key(name: str) -> tuple[int, ...]:
-    digest = hashlib.sha256(name.encode('utf-8')).digest()
-    return tuple(int.from_bytes(digest[i:i + 4], 'little') for i in range(0, 16, 4))
 
 
 @register_jitable
@@ -71,15 +65,14 @@ def saturate_quantize(v: float, lo: float, hi: float, q: float) -> float:
 
 
 class _Channel:
-    __slots__ = ('name', 'params', 'alpha', 'y', 'rng', 'spawn_key')
+    __slots__ = ('name', 'params', 'alpha', 'y', 'rng')
 
-    def __init__(self, name: str, params: SensorParameters, spawn_key: tuple[int, ...]):
+    def __init__(self, name: str, params: SensorParameters):
         self.name = name
         self.params = params
         self.alpha = 1.0
         self.y = None
         self.rng = None
-        self.spawn_key = spawn_key
 
 
 class SensorBank:
@@ -110,7 +103,7 @@ class SensorBank:
             if not isinstance(name, str) or not name:
                 raise ParameterError(f'sensor name: must be a non-empty string (got {name!r})')
             self._check_params(name, params)
-            ch = _Channel(name, params, _name_spawn_key(name))
+            ch = _Channel(name, params)
             ch.alpha = self._alpha(params)
             self._channels[name] = ch
         self.reset()
@@ -160,8 +153,7 @@ class SensorBank:
         """
         for ch in self._channels.values():
             ch.y = None
-            ch.rng = np.random.Generator(
-                np.random.PCG64(np.random.SeedSequence(self._seed, spawn_key=ch.spawn_key)))
+            ch.rng = named_stream(self._seed, ch.name)
 
     # -------------------------------------------------------------- sampling
     def sample(self, tick_index: int, truth: Mapping[str, float]) -> dict[str, float | None]:
