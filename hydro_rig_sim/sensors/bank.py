@@ -38,7 +38,6 @@ from hydro_rig_sim.errors import ParameterError
 from hydro_rig_sim.random_streams import named_stream
 from hydro_rig_sim.sensors.parameters import sensor_kind, SensorParameters
 from numba.extending import register_jitable
-import numpy as np
 
 
 @register_jitable
