@@ -13,7 +13,6 @@ _WHERE = {
     'BagError': 'hydro_rig_sim.errors',
     'BagWriter': 'hydro_rig_sim.rosbag.writer',
     'Recorder': 'hydro_rig_sim.bags.recorder',
-    'make_emulator': 'hydro_rig_sim.emulator',
     'plot_file': 'hydro_rig_sim.bags.plot',
     'record': 'hydro_rig_sim.bags.recorder',
     'recover_bag': 'hydro_rig_sim.rosbag.recovery',

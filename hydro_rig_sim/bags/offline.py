@@ -31,7 +31,7 @@ from hydro_rig_sim.rosbag.writer import BagWriter, canonical_cdr, TopicSpec
 from hydro_rig_sim.run import batch_reason, run
 from hydro_rig_sim.units import NS_PER_S
 
-from .topics import published_topics, resolve_topic
+from .topics import offered_qos, published_topics, resolve_topic
 
 
 @dataclass
@@ -109,8 +109,8 @@ def write_offline_bag(out_dir: Path | str,
     topics = published_topics(ground_truth=ground_truth, diagnostics=diagnostics, clock=clock)
     if not getattr(emu, 'faults', ()):   # ground_truth/faults only when faults are configured
         topics = [t for t in topics if t.name != FAULTS_TOPIC]
-    specs = [TopicSpec(t.resolved(namespace), t.msgtype, (t.offered_qos(),)) for t in topics]
-    rel_to_abs = {t.name: t.resolved(namespace) for t in topics}
+    rel_to_abs = {t.name: resolve_topic(t.name, namespace) for t in topics}
+    specs = [TopicSpec(rel_to_abs[t.name], t.type, (offered_qos(t),)) for t in topics]
     meta = {
         'hydro_rig_sim.writer': 'offline',
         'hydro_rig_sim.seed': str(seed),
@@ -129,7 +129,7 @@ def write_offline_bag(out_dir: Path | str,
     t0 = time.perf_counter()
     with _no_partial_output(out_dir), BagWriter(out_dir, specs, custom_data=meta) as bag:
         conns = {rel: (name, bag.connection(name)) for rel, name in rel_to_abs.items()}
-        msgtypes = {t.name: t.msgtype for t in topics}
+        msgtypes = {t.name: t.type for t in topics}
         clock_conn = conns.get(CLOCK_TOPIC)
         diag_conn = conns.get(DIAGNOSTICS_TOPIC)
         faults_conn = conns.get(FAULTS_TOPIC)

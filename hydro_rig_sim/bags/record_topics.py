@@ -20,12 +20,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Sequence
 
-from hydro_rig_sim.rosbag.qos import Qos, qos_as_discovered, qos_from_spec, qos_to_rosbags
+from hydro_rig_sim.interface.topics import TOPICS
+from hydro_rig_sim.rosbag.qos import Qos, qos_to_rosbags
 
-from .topics import resolve_topic, rig_topics
+from .topics import COMMAND_QOS, offered_qos, resolve_topic
 
-#: Offered QoS stored for a command topic whose publisher left before its first message.
-_COMMAND_QOS = qos_as_discovered(qos_from_spec(reliable=True, depth=10))
 _UNSPECIFIED_HASH = 'RIHS00_' + '0' * 64
 
 
@@ -49,12 +48,13 @@ def plan_topics(requested: Sequence[str] = (), namespace: str | None = None) -> 
     """Return the PlannedTopic list for ``requested`` names (default: the whole table)."""
     ns = namespace or '/'
     table = {}
-    for t in rig_topics():
-        command = not t.published
-        table[t.resolved(ns)] = PlannedTopic(
-            t.resolved(ns), t.msgtype, reliable=t.reliable or command,
-            transient_local=t.transient_local,
-            offered=_COMMAND_QOS if command else t.offered_qos())
+    for t in TOPICS:
+        command = t.direction == 'sub'
+        name = resolve_topic(t.name, ns)
+        table[name] = PlannedTopic(
+            name, t.type, reliable=t.qos.reliability == 'reliable' or command,
+            transient_local=t.qos.durability == 'transient_local',
+            offered=COMMAND_QOS if command else offered_qos(t))
     if not requested:
         return list(table.values())
     names = dict.fromkeys(resolve_topic(str(t), ns) for t in requested)

@@ -2,14 +2,11 @@
 
 from __future__ import annotations
 
-from typing import Sequence
-
 from hydro_rig_sim.units import NS_PER_S
 from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
                                 QosTime)
 
-__all__ = ['INFINITE_NS', 'Qos', 'qos_as_discovered', 'qos_from_spec', 'qos_to_rosbags',
-           'qos_yaml_list']
+__all__ = ['INFINITE_NS', 'Qos', 'qos_as_discovered', 'qos_from_spec', 'qos_to_rosbags']
 
 INFINITE_NS = 2**63 - 1  # rmw's "infinite" duration (RMW_DURATION_INFINITE)
 
@@ -75,10 +72,3 @@ def qos_as_discovered(qos: Qos) -> Qos:
     recorder) stores. The offline writer stores the same so offline and live bags agree.
     """
     return qos._replace(history=QosHistory.UNKNOWN, depth=0)
-
-
-def qos_yaml_list(qos: Sequence[Qos]):
-    """Return ``offered_qos_profiles`` as it appears in a v9 metadata.yaml."""
-    from rosbags.rosbag2.metadata import dump_qos_v9
-
-    return dump_qos_v9(list(qos))

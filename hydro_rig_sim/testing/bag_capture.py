@@ -22,9 +22,9 @@ import struct
 from typing import Dict, List, Optional, Tuple
 
 from hydro_rig_sim.bags.continuity import sample_stamp_ns
-from hydro_rig_sim.bags.topics import resolve_topic
+from hydro_rig_sim.bags.topics import COMMAND_QOS, resolve_topic
 from hydro_rig_sim.interface.topics import CLOCK, CLOCK_TOPIC, COMMAND_TOPICS, FLOAT64, TOPICS
-from hydro_rig_sim.rosbag.qos import qos_as_discovered, qos_from_spec, qos_to_rosbags
+from hydro_rig_sim.rosbag.qos import qos_as_discovered, qos_to_rosbags
 from hydro_rig_sim.rosbag.writer import BagWriter, canonical_cdr, TopicSpec
 
 
@@ -123,8 +123,7 @@ class RunCapture:
             offered = tuple(qos_as_discovered(qos_to_rosbags(info.qos_profile))
                             for info in self._node.get_publishers_info_by_topic(topic)
                             if info.node_name != self._node.get_name())
-            specs.append(TopicSpec(topic, FLOAT64, offered or (qos_as_discovered(
-                qos_from_spec(reliable=True, depth=10)),)))
+            specs.append(TopicSpec(topic, FLOAT64, offered or (COMMAND_QOS,)))
         return specs
 
     def save(self, path, custom_data: Optional[Dict[str, str]] = None) -> Path:
