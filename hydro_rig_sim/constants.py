@@ -30,3 +30,8 @@ def command_limits(name: str, p_prv_max: float) -> tuple:
 
 #: Sample (tick) rates the emulator accepts [Hz], node and offline tools alike.
 SAMPLE_RATE_RANGE_HZ = (1.0, 1.0e5)
+
+#: hardware_id of every DiagnosticStatus the rig emits (/diagnostics and the fault labels).
+HARDWARE_ID = 'hydro_rig_sim'
+#: diagnostic_msgs/DiagnosticStatus levels (bytes in the message).
+OK, WARN, ERROR, STALE = 0, 1, 2, 3

@@ -22,6 +22,7 @@ import sys
 from typing import NamedTuple
 
 from hydro_rig_sim.bounds import saturate
+from hydro_rig_sim.constants import HARDWARE_ID, OK, WARN
 from hydro_rig_sim.errors import ScenarioError
 from hydro_rig_sim.faults.schema import Fault, MAX_DELAY_S, MAX_FAULTS, PLANT
 from hydro_rig_sim.random_streams import named_stream
@@ -29,11 +30,8 @@ from hydro_rig_sim.units import NS_PER_S
 
 #: First spawn-key word of the fault streams (the sensor noise streams use other keys).
 FAULT_STREAM_KEY = 0x46415554
-#: Levels of the label statuses (diagnostic_msgs/DiagnosticStatus OK and WARN).
-OK, WARN = 0, 1
 #: Labels are published at every change of a level and at this period of simulation time.
 LABEL_PERIOD_NS = NS_PER_S
-HARDWARE_ID = 'hydro_rig_sim'
 _FLOAT_MAX = sys.float_info.max
 
 

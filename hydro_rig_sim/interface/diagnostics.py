@@ -25,11 +25,8 @@ from dataclasses import dataclass, field
 import math
 from typing import Dict, List, Optional, Tuple
 
-from hydro_rig_sim.constants import INPUTS
+from hydro_rig_sim.constants import ERROR, HARDWARE_ID, INPUTS, OK, STALE, WARN
 from hydro_rig_sim.model import Contact
-
-HARDWARE_ID = 'hydro_rig_sim'
-OK, WARN, ERROR, STALE = 0, 1, 2, 3   # DiagnosticStatus levels (bytes in the message)
 
 
 def quantile(sorted_values: List[int], q: float) -> float:

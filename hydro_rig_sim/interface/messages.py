@@ -153,12 +153,17 @@ def tick_messages_serialized(sample: Any, stamp_ns: int,
             s, ns = divmod(int(stamp_ns) - lag, NS_PER_S) if lag else (sec, nanosec)
             data = st.pack(_ENCAPSULATION, s, ns, n, name, values[0], values[1])
         elif kind == FLOW:
-            data = _FLOAT64.pack(_ENCAPSULATION, values[0])
+            data = float64_serialized(values[0])
         else:
             data = _JOINT_STATE.pack(_ENCAPSULATION, sec, nanosec, 1, b'', 1, _JN, _JOINT_NAME,
                                      1, values[0], 1, values[1], 1, values[2])
         out.append((topic, data))
     return out
+
+
+def float64_serialized(value: float) -> bytes:
+    """Return the CDR bytes of a std_msgs/Float64 (a command, a flow sample)."""
+    return _FLOAT64.pack(_ENCAPSULATION, value)
 
 
 def clock_serialized(stamp_ns: int) -> bytes:

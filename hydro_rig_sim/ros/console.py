@@ -29,13 +29,13 @@ import json
 import logging
 import math
 import socket
-import struct
 import time
 from typing import Callable, Dict, Tuple
 
 from foxglove import StatusLevel
 from foxglove.websocket import Capability, ServerListener
 from hydro_rig_sim.errors import one_line
+from hydro_rig_sim.interface.messages import float64_serialized
 from hydro_rig_sim.interface.topics import COMMAND_TOPICS, FAULTS_TOPIC
 
 from ._impl.rate_limit import RateLimitedLog
@@ -60,7 +60,6 @@ FLOAT64_SCHEMAS = ('', 'std_msgs/msg/Float64', 'std_msgs/Float64')
 #: has no end).
 TIME_RANGE = (0, 2 ** 62)
 _SDK_LOGGERS = ('foxglove', 'foxglove_py')
-_CDR_LE = b'\x00\x01\x00\x00'
 
 
 class ExecutorQueue:
@@ -213,11 +212,6 @@ def check_host(host: str, allow_remote: bool) -> None:
                         'hosts operate the rig')
 
 
-def float64_cdr(value: float) -> bytes:
-    """Return the CDR (little-endian) bytes of a std_msgs/Float64."""
-    return _CDR_LE + struct.pack('<d', value)
-
-
 def json_command(data: bytes) -> float:
     """Return ``x`` of a JSON command ``{"data": x}``; raise ValueError saying what is wrong."""
     try:
@@ -285,7 +279,7 @@ class ConsoleListener(ServerListener):
         try:
             if len(data) > MAX_COMMAND_BYTES:
                 raise ValueError(f'{len(data)} bytes, more than {MAX_COMMAND_BYTES}')
-            cdr = float64_cdr(json_command(data)) if encoding == 'json' else bytes(data)
+            cdr = float64_serialized(json_command(data)) if encoding == 'json' else bytes(data)
         except ValueError as exc:
             reason = str(exc)
             c.queue.post(lambda: c.node.refuse_command(name, f'from Foxglove: {reason}'))

@@ -18,18 +18,14 @@ the harness' reset) starts a new run.  :meth:`save` writes the run with the proj
 from __future__ import annotations
 
 from pathlib import Path
-import struct
 from typing import Dict, List, Optional, Tuple
 
 from hydro_rig_sim.bags.continuity import sample_stamp_ns
 from hydro_rig_sim.bags.topics import COMMAND_QOS, resolve_topic
+from hydro_rig_sim.interface.messages import float64_serialized
 from hydro_rig_sim.interface.topics import CLOCK, CLOCK_TOPIC, COMMAND_TOPICS, FLOAT64, TOPICS
 from hydro_rig_sim.rosbag.qos import qos_as_discovered, qos_to_rosbags
 from hydro_rig_sim.rosbag.writer import BagWriter, canonical_cdr, TopicSpec
-
-
-_FLOAT64_LE = struct.Struct('<4sd')
-_CDR_LE = b'\x00\x01\x00\x00'
 
 
 def _type_name(msg_class) -> str:
@@ -99,7 +95,7 @@ class RunCapture:
     def command(self, name: str, value: float) -> None:
         """Capture a command set by :meth:`RigHarness.command` as a message on its topic."""
         self._messages.append((self._by_input[name], self._now_ns,
-                               _FLOAT64_LE.pack(_CDR_LE, float(value)), False))
+                               float64_serialized(float(value)), False))
 
     def clear(self) -> None:
         """Forget the messages captured so far (a reset starts a new run)."""
