@@ -50,6 +50,13 @@ def unknown_name(name, known, what: str = 'parameter') -> str:
     return f'{text}: unknown {what}; did you mean {listed}?'
 
 
+def refuse_unknown(data, known, where: str, error: type[Exception]) -> None:
+    """Raise ``error('<where>: unknown field(s) a, b')`` for the keys of ``data`` not ``known``."""
+    unknown = set(data) - set(known)
+    if unknown:
+        raise error(f'{where}: unknown field(s) {", ".join(sorted(map(str, unknown)))}')
+
+
 class ParameterError(HydroRigError, ValueError):
     """A parameter is unknown, malformed or not physical."""
 

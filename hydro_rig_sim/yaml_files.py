@@ -58,53 +58,34 @@ def parse_yaml(text: str, where: str, error: type[Exception]):
         raise error(f'{where}: nested more than {MAX_DEPTH} levels deep') from None
     except (ValueError, TypeError, OverflowError) as exc:   # e.g. an out-of-range date
         raise error(f'{where}: unreadable YAML value ({type(exc).__name__})') from None
-    if nesting_depth(data) > MAX_DEPTH:
+    depth, huge = _depth_and_huge_integer(data)
+    if depth > MAX_DEPTH:
         raise error(f'{where}: nested more than {MAX_DEPTH} levels deep')
-    if _has_huge_integer(data):
+    if huge:
         raise error(f'{where}: an integer beyond +-2^63 (no input quantity is that large)')
     return data
 
 
-def _has_huge_integer(data) -> bool:
-    """Whether an int outside the 64-bit range appears (float() of it would overflow)."""
-    seen, stack = set(), [data]
-    while stack:
-        node = stack.pop()
-        if isinstance(node, int) and not isinstance(node, bool):
-            if abs(node) >= 2 ** 63:
-                return True
-        elif isinstance(node, (dict, list)) and id(node) not in seen:
-            seen.add(id(node))
-            stack.extend(list(node.keys()) + list(node.values()) if isinstance(node, dict)
-                         else node)
-    return False
-
-
-def nesting_depth(data) -> int:
+def _depth_and_huge_integer(data) -> tuple[int, bool]:
     """
     Return how deep mappings and lists nest in ``data`` (0 for a scalar), without recursion.
 
-    Shared sub-trees (YAML aliases) are measured once, so a "billion laughs" document costs
-    time in its size, not in its expansion.
+    And whether an int outside the 64-bit range appears (float() of it would overflow). The
+    walk stops once the depth exceeds MAX_DEPTH. A document without aliases is a tree, so
+    each node is visited once.
     """
-    depth: dict[int, int] = {}
-    stack = [(data, False)]
+    deepest, huge, stack = 0, False, [(data, 0)]
     while stack:
-        node, done = stack.pop()
-        if not isinstance(node, (dict, list)) or (id(node) in depth and not done):
-            continue
-        children = list(node.keys()) + list(node.values()) if isinstance(node, dict) else node
-        if done:
-            depth[id(node)] = 1 + max((depth.get(id(c), 0) for c in children
-                                       if isinstance(c, (dict, list))), default=0)
-            if depth[id(node)] > MAX_DEPTH:
-                return depth[id(node)]
-            continue
-        depth[id(node)] = 0   # on the stack: a cycle back to it counts as no deeper
-        stack.append((node, True))
-        stack.extend((c, False) for c in children
-                     if isinstance(c, (dict, list)) and id(c) not in depth)
-    return depth.get(id(data), 0)
+        node, depth = stack.pop()
+        if isinstance(node, (dict, list)):
+            deepest = max(deepest, depth + 1)
+            if deepest > MAX_DEPTH:
+                break
+            children = list(node.keys()) + list(node.values()) if isinstance(node, dict) else node
+            stack.extend((child, depth + 1) for child in children)
+        elif isinstance(node, int) and not isinstance(node, bool) and abs(node) >= 2 ** 63:
+            huge = True
+    return deepest, huge
 
 
 def read_yaml(path, where: str, error: type[Exception]):

@@ -13,7 +13,7 @@ import math
 import re
 
 from hydro_rig_sim.constants import SENSOR_NAMES
-from hydro_rig_sim.errors import ScenarioError
+from hydro_rig_sim.errors import refuse_unknown, ScenarioError
 
 #: Documented limit of the number of faults in one scenario.
 MAX_FAULTS = 64
@@ -195,10 +195,7 @@ def read_faults(data, where: str = 'faults') -> tuple:
         if fid in seen:
             raise ScenarioError(f'{where}[{i}].id: {fid!r} is used twice')
         seen.add(fid)
-        unknown = set(item) - _FIELDS
-        if unknown:
-            raise ScenarioError(f'faults[{fid}]: unknown field(s) '
-                                f'{", ".join(sorted(map(str, unknown)))}')
+        refuse_unknown(item, _FIELDS, f'faults[{fid}]', ScenarioError)
         for name in ('target', 'kind', 'start'):
             if name not in item:
                 raise ScenarioError(f'faults[{fid}].{name}: missing')

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 
-from hydro_rig_sim.errors import ScenarioError
+from hydro_rig_sim.errors import refuse_unknown, ScenarioError
 from hydro_rig_sim.scenarios.profiles import (check_finite, LFSR_TAPS, MAX_LINES, MAX_PHASE,
                                               MAX_POINTS, MAX_PRBS_BITS, MAX_SEGMENTS, Profile,
                                               SEGMENT_TYPES, Segments)
@@ -55,9 +55,7 @@ def read_profile(data, where: str, low: float, high: float, warnings: list):
     if not isinstance(data, dict) or not ({'points', 'segments'} & set(data)):
         raise ScenarioError(f"{where}: must be a mapping with 'points: [[t, value], ...]' "
                             "and/or 'segments: [...]'")
-    unknown = set(data) - {'points', 'interpolation', 'segments'}
-    if unknown:
-        raise ScenarioError(f'{where}: unknown field(s) {", ".join(sorted(map(str, unknown)))}')
+    refuse_unknown(data, {'points', 'interpolation', 'segments'}, where, ScenarioError)
     base = _points(data, where, low, high) if 'points' in data else None
     if 'segments' not in data:
         return base
@@ -119,9 +117,8 @@ def _segment(data, where, default_start):
     if missing or 'duration' not in data:
         raise ScenarioError(f'{where}: {kind} needs '
                             f'{", ".join(sorted(missing | {"duration"} - set(data)))}')
-    unknown = set(data) - required - optional - {'type', 'start', 'duration'}
-    if unknown:
-        raise ScenarioError(f'{where}: unknown field(s) {", ".join(sorted(map(str, unknown)))}')
+    refuse_unknown(data, required | optional | {'type', 'start', 'duration'}, where,
+                   ScenarioError)
     start = number(data.get('start', default_start), f'{where}.start')
     duration = number(data['duration'], f'{where}.duration')
     if start < default_start - 1e-12 or start < 0:

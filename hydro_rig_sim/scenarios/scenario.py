@@ -16,11 +16,11 @@ import os
 from pathlib import Path
 
 from hydro_rig_sim.constants import BDCV_COMMAND_RANGE, PRV_SETPOINT_MIN
-from hydro_rig_sim.errors import ScenarioError
+from hydro_rig_sim.errors import refuse_unknown, ScenarioError
 from hydro_rig_sim.faults.schema import read_faults
 from hydro_rig_sim.model.rig import RigState
 from hydro_rig_sim.scenarios.reader import number, read_profile
-from hydro_rig_sim.yaml_files import parse_yaml
+from hydro_rig_sim.yaml_files import parse_yaml, read_yaml
 import numpy as np
 
 BUILT_IN = ('paper', 'reversal', 'identification', 'reversal_cycles', 'lab')
@@ -66,32 +66,19 @@ def prv_range_warnings(scenario: Scenario, p_prv_max: float) -> list:
 
 def load_scenario(name_or_path: str) -> Scenario:
     """Load a built-in scenario by name, or a YAML file."""
+    where = f'scenario {name_or_path}'
     if name_or_path in BUILT_IN:
         text = resources.files('hydro_rig_sim.scenarios').joinpath(
             f'{name_or_path}.yaml').read_text()
-        return _from_text(text, name_or_path)
+        return scenario_from_mapping(parse_yaml(text, where, ScenarioError), name_or_path)
     path = Path(name_or_path)
     if not path.is_file():
         raise ScenarioError(f'scenario {name_or_path!r}: no such built-in scenario '
                             f'({", ".join(BUILT_IN)}) or file')
-    where = f'scenario {name_or_path}'
     size = os.path.getsize(path)
     if size > MAX_FILE_BYTES:
         raise ScenarioError(f'{where}: {size} bytes, more than the limit of {MAX_FILE_BYTES}')
-    try:
-        text = path.read_text()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f'{where}: cannot read ({getattr(exc, "strerror", None) or exc})'
-                            ) from None
-    return _from_text(text, name_or_path)
-
-
-def _from_text(text: str, source: str) -> Scenario:
-    try:
-        data = parse_yaml(text, f'scenario {source}', ScenarioError)
-        return scenario_from_mapping(data, source)
-    except RecursionError:
-        raise ScenarioError(f'scenario {source}: nested too deeply') from None
+    return scenario_from_mapping(read_yaml(path, where, ScenarioError), name_or_path)
 
 
 def scenario_from_mapping(data, source: str = 'scenario') -> Scenario:
@@ -99,9 +86,7 @@ def scenario_from_mapping(data, source: str = 'scenario') -> Scenario:
     if not isinstance(data, dict):
         raise ScenarioError(f'{source}: must be a mapping with name, duration, prv_setpoint, '
                             'bdcv_command')
-    unknown = set(data) - _FIELDS
-    if unknown:
-        raise ScenarioError(f'{source}: unknown field(s) {", ".join(sorted(map(str, unknown)))}')
+    refuse_unknown(data, _FIELDS, source, ScenarioError)
     duration = number(data.get('duration', 3.0), f'{source}: duration')
     if not duration > 0:
         raise ScenarioError(f'{source}: duration must be > 0 s (got {duration:g})')
