@@ -23,6 +23,7 @@ from hydro_rig_sim.errors import one_line, ParameterError
 from hydro_rig_sim.interface.topics import SENSOR_NAMES
 from hydro_rig_sim.lockstep_barrier import LOCKSTEP_TIMEOUT_MIN
 from hydro_rig_sim.model import RigParameters
+from hydro_rig_sim.parameter_files import yaml_float
 from hydro_rig_sim.scenarios.scenario import BUILT_IN
 from hydro_rig_sim.sensors import default_sensor_parameters, SensorParameters
 from hydro_rig_sim.sensors.parameters import sensor_kind
@@ -283,13 +284,7 @@ def _yaml_value(value) -> str:
     if isinstance(value, float):
         if math.isinf(value):
             return '.inf' if value > 0 else '-.inf'
-        text = repr(value)
-        if 'e' in text and '.' not in text.split('e')[0]:
-            mantissa, exponent = text.split('e')
-            text = f'{mantissa}.0e{exponent}'   # YAML 1.1 floats need a dot
-        elif '.' not in text and 'e' not in text:
-            text += '.0'
-        return text
+        return yaml_float(value)
     if isinstance(value, list):
         return '[' + ', '.join(_yaml_value(v) for v in value) + ']'
     return "'" + str(value).replace("'", "''") + "'"
