@@ -163,13 +163,8 @@ def simulate_to_bags(args, params=None) -> int:
     if args.seed is not None and args.seeds is not None:
         raise BagError('give --seed or --seeds, not both')
     seeds = parse_seeds(str(args.seed) if args.seed is not None else args.seeds)
-    rate = getattr(args, 'rate', 1000.0)
-    base = _overrides(params)
-    scenarios = (list(args.scenario) if isinstance(args.scenario, (list, tuple))
-                 else [args.scenario])
-    fmt = getattr(args, 'dataset_format', 'bag')
-    scheduler = getattr(args, 'scheduler', None)
-    resume = getattr(args, 'resume', False)
+    rate, scenarios, base = args.rate, list(args.scenario), _overrides(params)
+    fmt, scheduler, resume = args.dataset_format, args.scheduler, args.resume
     if fmt == 'parquet':
         extras.require('parquet')
     if scheduler:
