@@ -52,25 +52,25 @@ def build_streams(run: RunArrays, channel_ids: dict, ambient: float, ground_trut
                   clock: bool) -> tuple[list, list]:
     """Streams of every topic (relative name -> id in channel_ids) and their topic names."""
     from ..interface.messages import clock_serialized, tick_messages_serialized
-    from ..interface.topics import (FLOW_NAMES, GROUND_TRUTH_TOPICS, PISTON_TOPIC,
-                                    PRESSURE_NAMES, SENSOR_TOPICS)
+    from ..constants import FLOW_SENSORS, PRESSURE_SENSORS
+    from ..interface.topics import GROUND_TRUTH_TOPICS, PISTON_TOPIC, SENSOR_TOPICS
 
     n = len(run.stamps_ns)
     every = np.arange(n)
     plan = []      # (relative topic, kind, rows, values)
-    for name in PRESSURE_NAMES:
+    for name in PRESSURE_SENSORS:
         due, values = run.sensors[name]
         plan.append((SENSOR_TOPICS[name], 'pressure', due,
                      {'value': values + ambient, 'variance': run.variances[name]}))
-    for name in FLOW_NAMES:
+    for name in FLOW_SENSORS:
         due, values = run.sensors[name]
         plan.append((SENSOR_TOPICS[name], 'flow', due, {'value': values}))
     if ground_truth:
-        for name in PRESSURE_NAMES:
+        for name in PRESSURE_SENSORS:
             plan.append((GROUND_TRUTH_TOPICS[name], 'pressure', every,
                          {'value': run.samples[1:, TRUTH_COLUMN[name]] + ambient,
                           'variance': 0.0}))
-        for name in FLOW_NAMES:
+        for name in FLOW_SENSORS:
             plan.append((GROUND_TRUTH_TOPICS[name], 'flow', every,
                          {'value': run.samples[1:, TRUTH_COLUMN[name]]}))
         plan.append((PISTON_TOPIC, 'piston', every,

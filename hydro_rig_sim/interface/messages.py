@@ -28,17 +28,12 @@ import struct
 from typing import Any, Iterator, List, Tuple
 
 from builtin_interfaces.msg import Time
-from hydro_rig_sim.constants import ATMOSPHERIC_PRESSURE
+from hydro_rig_sim.constants import ATMOSPHERIC_PRESSURE, FLOW_SENSORS, PRESSURE_SENSORS
 from hydro_rig_sim.units import NS_PER_S
 from sensor_msgs.msg import FluidPressure, JointState
 from std_msgs.msg import Float64, Header
 
-from .topics import (FLOW_NAMES, GROUND_TRUTH_TOPICS, PISTON_JOINT_NAME,
-                     PISTON_TOPIC, PRESSURE_NAMES, SENSOR_TOPICS)
-
-
-#: Pa; added to gauge pressures for the absolute FluidPressure (parameter ambient_pressure).
-DEFAULT_AMBIENT_PRESSURE = ATMOSPHERIC_PRESSURE
+from .topics import GROUND_TRUTH_TOPICS, PISTON_JOINT_NAME, PISTON_TOPIC, SENSOR_TOPICS
 
 # Field kinds produced by the mapping.
 PRESSURE, FLOW, PISTON = 'pressure', 'flow', 'piston'
@@ -67,29 +62,29 @@ def _tick_fields(sample: Any, ambient_pressure: float,
     sensors = sample.sensors
     variances = sample.variances
     stamps = getattr(sample, 'stamps', None)
-    for name in PRESSURE_NAMES:
+    for name in PRESSURE_SENSORS:
         value = sensors.get(name)
         if value is not None:
             lag = sample.stamp_ns - stamps[name] if stamps and name in stamps else 0
             yield (SENSOR_TOPICS[name], PRESSURE, name,
                    (float(value) + ambient, float(variances.get(name, 0.0))), lag)
-    for name in FLOW_NAMES:
+    for name in FLOW_SENSORS:
         value = sensors.get(name)
         if value is not None:
             yield SENSOR_TOPICS[name], FLOW, '', (float(value),), 0
     if ground_truth:
         truth = sample.truth
-        for name in PRESSURE_NAMES:
+        for name in PRESSURE_SENSORS:
             yield (GROUND_TRUTH_TOPICS[name], PRESSURE, name,
                    (float(truth[name]) + ambient, 0.0), 0)
-        for name in FLOW_NAMES:
+        for name in FLOW_SENSORS:
             yield GROUND_TRUTH_TOPICS[name], FLOW, '', (float(truth[name]),), 0
         yield (PISTON_TOPIC, PISTON, '',
                (float(truth['x']), float(truth['v']), float(truth['force'])), 0)
 
 
 # ------------------------------------------------------------ message objects
-def tick_messages(sample: Any, stamp_ns: int, ambient_pressure: float = DEFAULT_AMBIENT_PRESSURE,
+def tick_messages(sample: Any, stamp_ns: int, ambient_pressure: float = ATMOSPHERIC_PRESSURE,
                   ground_truth: bool = True) -> List[Tuple[str, Any]]:
     """
     Messages for one emulator tick, as ``[(relative_topic, msg), ...]``.
@@ -129,7 +124,7 @@ def _pressure_struct(frame_id: str) -> struct.Struct:
 
 
 _PRESSURE_STRUCTS = {name: (_pressure_struct(name), name.encode(),
-                            len(name.encode()) + 1) for name in PRESSURE_NAMES}
+                            len(name.encode()) + 1) for name in PRESSURE_SENSORS}
 _FLOAT64 = struct.Struct('<4sd')
 # JointState: header (frame_id ''), name [piston], position/velocity/effort of length 1.
 _JOINT_NAME = PISTON_JOINT_NAME.encode()
@@ -141,7 +136,7 @@ _CLOCK = struct.Struct('<4siI')
 
 
 def tick_messages_serialized(sample: Any, stamp_ns: int,
-                             ambient_pressure: float = DEFAULT_AMBIENT_PRESSURE,
+                             ambient_pressure: float = ATMOSPHERIC_PRESSURE,
                              ground_truth: bool = True) -> List[Tuple[str, bytes]]:
     """Return what tick_messages returns, each message as its CDR bytes (see module doc)."""
     sec, nanosec = divmod(int(stamp_ns), NS_PER_S)
@@ -186,15 +181,15 @@ def cdr_matches_rmw() -> bool:
 
     values = {'p_a': 1.5e6, 'p_b': -2.5e4, 'p_prv': 1.1e6, 'q_a': 1.25e-4, 'q_b': -3.5e-5,
               'x': 0.125, 'v': -0.25, 'force': 1234.5, 'contact': 0}
-    names = PRESSURE_NAMES + FLOW_NAMES
+    names = PRESSURE_SENSORS + FLOW_SENSORS
     probe = SimpleNamespace(index=7, stamp_ns=7_000_000, truth=values,
                             sensors={n: values[n] for n in names},
                             variances=dict.fromkeys(names, 4.0))
     stamp = 1_234_567_890_123_456_789
     try:
         for (_, msg), (_, data) in zip(
-                tick_messages(probe, stamp, DEFAULT_AMBIENT_PRESSURE, True),
-                tick_messages_serialized(probe, stamp, DEFAULT_AMBIENT_PRESSURE, True)):
+                tick_messages(probe, stamp, ATMOSPHERIC_PRESSURE, True),
+                tick_messages_serialized(probe, stamp, ATMOSPHERIC_PRESSURE, True)):
             ref = serialize_message(msg)
             back = deserialize_message(data, type(msg))
             if ref[:4] != data[:4] or len(ref) != len(data) or back != msg:

@@ -14,11 +14,7 @@ from dataclasses import dataclass
 import importlib
 from typing import Dict, Tuple
 
-from hydro_rig_sim.constants import FLOW_SENSORS, PRESSURE_SENSORS, SENSOR_NAMES
-
-#: Sensor / signal names, as used by the emulator (TickSample.sensors/.truth keys).
-PRESSURE_NAMES: Tuple[str, ...] = PRESSURE_SENSORS
-FLOW_NAMES: Tuple[str, ...] = FLOW_SENSORS
+from hydro_rig_sim.constants import SENSOR_NAMES
 
 #: The node's default name (its namespace and name are ROS arguments).
 NODE_NAME = 'hydro_rig'

@@ -14,8 +14,8 @@ import functools
 import types
 from typing import Any, Dict, Mapping, Optional, Tuple
 
+from hydro_rig_sim.constants import SENSOR_NAMES
 from hydro_rig_sim.errors import one_line, ParameterError
-from hydro_rig_sim.interface.topics import SENSOR_NAMES
 from hydro_rig_sim.lockstep_barrier import check_wait_for
 from hydro_rig_sim.model import RigParameters
 from hydro_rig_sim.sensors import default_sensor_parameters, SensorParameters

@@ -18,9 +18,9 @@ from dataclasses import dataclass
 import math
 from typing import Any, Dict, List, Mapping, Optional, Tuple
 
-from hydro_rig_sim.constants import ATMOSPHERIC_PRESSURE, BDCV_COMMAND_RANGE, PRV_SETPOINT_MIN
+from hydro_rig_sim.constants import (ATMOSPHERIC_PRESSURE, BDCV_COMMAND_RANGE, PRV_SETPOINT_MIN,
+                                     SENSOR_NAMES)
 from hydro_rig_sim.errors import one_line, ParameterError
-from hydro_rig_sim.interface.topics import SENSOR_NAMES
 from hydro_rig_sim.lockstep_barrier import LOCKSTEP_TIMEOUT_MIN
 from hydro_rig_sim.model import RigParameters
 from hydro_rig_sim.parameter_files import yaml_float
