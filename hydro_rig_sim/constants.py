@@ -1,5 +1,7 @@
 """Constants shared by the core, the ROS shell and the bag tools: each defined once here."""
 
+import math
+
 #: Standard atmosphere [Pa]: the default ambient pressure added to gauge pressures on
 #: absolute-pressure interfaces (sensor_msgs/FluidPressure), and the reference of free air.
 ATMOSPHERIC_PRESSURE = 101325.0
@@ -26,6 +28,21 @@ def command_limits(name: str, p_prv_max: float) -> tuple:
     if name == 'bdcv':
         return BDCV_COMMAND_RANGE
     raise KeyError(f'unknown command input {name!r} (known: {", ".join(INPUTS)})')
+
+
+def check_command(name: str, value: float, p_prv_max: float) -> tuple:
+    """
+    Return (the value to apply, None), or the rule's verdict on a command of input ``name``.
+
+    A value that is not finite is refused: (None, why); one outside ``command_limits`` is
+    clamped: (the nearest limit, why). The node's topics, the console and the emulator share it.
+    """
+    low, high = command_limits(name, p_prv_max)
+    if not math.isfinite(value):
+        return None, f'{value} is not finite: rejected, last valid command stays'
+    if not low <= value <= high:
+        return min(max(value, low), high), f'{value:g} outside [{low:g}, {high:g}]: clamped'
+    return value, None
 
 
 #: Sample (tick) rates the emulator accepts [Hz], node and offline tools alike.

@@ -20,7 +20,7 @@ import math
 from pathlib import Path
 from typing import Mapping
 
-from hydro_rig_sim.constants import command_limits, INPUTS
+from hydro_rig_sim.constants import check_command, command_limits, INPUTS
 from hydro_rig_sim.errors import ModelDivergedError
 from hydro_rig_sim.faults import Fault, FaultInjector, HEALTHY, label_statuses
 from hydro_rig_sim.model import Rig, RigParameters
@@ -70,7 +70,7 @@ class RigEmulator:
         self._faults = FaultInjector(scenario.faults if scenario else (), seed, self.period_ns)
         self._defaults = {'prv': float(initial_prv_setpoint), 'bdcv': float(initial_bdcv_command)}
         for name, value in self._defaults.items():
-            reason = self._check(name, value)
+            reason = check_command(name, value, params.p_prv_max)[1]
             if reason:
                 raise ValueError(f'{name}.initial: {reason}')
         self.reset()
@@ -114,20 +114,11 @@ class RigEmulator:
                 out.append(np.full(n, self._commands[name]))
         return tuple(out)
 
-    def _check(self, name, value):
-        low, high = self._limits(name)
-        if not math.isfinite(value):
-            return f'{value} is not finite: rejected, last valid command stays'
-        if not low <= value <= high:
-            return f'{value:g} outside [{low:g}, {high:g}]: clamped'
-        return None
-
     def _command(self, name, value, received_at):
-        value = float(value)
-        reason = self._check(name, value)
-        if reason and 'rejected' in reason:
+        value, reason = check_command(name, float(value), self.rig.params.p_prv_max)
+        if value is None:
             return reason
-        self._commands[name] = self._clamped(name, value)
+        self._commands[name] = value
         self._from_scenario[name] = False
         self.last_command_time_s[name] = self.t if received_at is None else received_at
         return reason

@@ -3,11 +3,11 @@ Command inputs of the node: raw subscriptions, latest valid value per tick, refu
 
 One ``CommandInput`` per input (``prv``, ``bdcv``).  The subscription takes the CDR
 bytes (``raw=True``: no message object is built); the callback decodes the one double
-with ``struct``, refuses a non-finite value (the last valid command stays), clamps an
-out-of-range one to ``constants.command_limits`` and keeps it as *pending*.  The tick
-thread applies only the latest pending value, once per tick (``apply``), so a flood of
-commands costs the tick thread nothing but one assignment per tick.  A command thus
-takes effect at the next tick after it arrived, as before.
+with ``struct`` and applies the command rule (``constants.check_command``): a non-finite
+value is refused (the last valid command stays), an out-of-range one clamped; it is kept as
+*pending*.  The tick thread applies only the latest pending value, once per tick
+(``apply``), so a flood of commands costs the tick thread nothing but one assignment per
+tick.  A command thus takes effect at the next tick after it arrived.
 
 What is refused or clamped is counted (total and per diagnostics window) and logged at
 most once a second per input, so a flood of NaNs stays readable.
@@ -15,11 +15,10 @@ most once a second per input, so a flood of NaNs stays readable.
 
 from __future__ import annotations
 
-import math
 import struct
 from typing import Callable, Dict, Optional, Tuple
 
-from hydro_rig_sim.constants import command_limits, INPUTS
+from hydro_rig_sim.constants import check_command, INPUTS
 
 from hydro_rig_sim.interface.topics import COMMAND_TOPICS
 
@@ -60,15 +59,11 @@ class CommandInput:
         except (ValueError, struct.error) as exc:
             self._count('refused', f'{self.topic}: malformed message ({exc}): rejected')
             return
-        if not math.isfinite(value):
-            self._count('refused',
-                        f'{self.topic}: {value} is not finite: rejected, last valid command stays')
-            return
-        low, high = command_limits(self.name, self._p_prv_max())
-        if not low <= value <= high:
-            self._count('clamped', f'{self.topic}: {value:g} outside [{low:g}, {high:g}]: clamped')
-            value = min(max(value, low), high)
-        self.pending = value          # one reference assignment: atomic for the tick thread
+        value, reason = check_command(self.name, value, self._p_prv_max())
+        if reason:
+            self._count('refused' if value is None else 'clamped', f'{self.topic}: {reason}')
+        if value is not None:
+            self.pending = value      # one reference assignment: atomic for the tick thread
 
     def apply(self) -> None:
         """Apply the latest pending command (tick thread, under the node's lock)."""
