@@ -11,8 +11,8 @@ stick-slip), state.py (state and sample layout), rig.py (stateful facade), refer
 from hydro_rig_sim.errors import ModelDivergedError, ParameterError
 from hydro_rig_sim.model.parameters import RigParameters
 from hydro_rig_sim.model.plant import Contact
-from hydro_rig_sim.model.rig import default_initial_state, Rig
+from hydro_rig_sim.model.rig import Rig
 from hydro_rig_sim.model.state import Impact, RigState
 
 __all__ = ['Contact', 'Impact', 'ModelDivergedError', 'ParameterError', 'Rig', 'RigParameters',
-           'RigState', 'default_initial_state']
+           'RigState']
