@@ -325,13 +325,7 @@ def stick_slip_mode(y, contact, v_flight, c):
     f_h = net_force(y, c)
     f_s = static_friction(c.c5, c.stiction_ratio)
     if contact == STUCK:
-        if not breaks_away(f_h, f_s):
-            return STUCK
-        if y[X] <= 0.0 and f_h < 0.0:
-            return 1
-        if y[X] >= c.L and f_h > 0.0:
-            return 2
-        return 0
+        return break_away_mode(y, f_h, c) if breaks_away(f_h, f_s) else STUCK
     if contact != 0:
         if pushes_into_cap(y, contact, c):
             return contact
@@ -339,6 +333,16 @@ def stick_slip_mode(y, contact, v_flight, c):
     if sticks(y[V], v_flight, f_h, f_s, c.v_stick):
         y[V] = 0.0
         return STUCK
+    return 0
+
+
+@njit(cache=True)
+def break_away_mode(y, f_h, c):
+    """Mode after breaking away from STUCK (F3): the hold of a cap F_h pushes into, else FREE."""
+    if y[X] <= 0.0 and f_h < 0.0:
+        return 1
+    if y[X] >= c.L and f_h > 0.0:
+        return 2
     return 0
 
 

@@ -11,7 +11,8 @@ Slow (well below real time): for the benchmark and the accuracy tests only.
 from __future__ import annotations
 
 from hydro_rig_sim.model.friction import static_friction
-from hydro_rig_sim.model.integrator import initial_contact, pushes_into_cap, STUCK
+from hydro_rig_sim.model.integrator import (break_away_mode, initial_contact, pushes_into_cap,
+                                            STUCK)
 from hydro_rig_sim.model.parameters import RigParameters
 from hydro_rig_sim.model.plant import Coefficients, net_force, rhs_array
 from hydro_rig_sim.model.state import Impact, N_STATES, PA, PB, QA, QB, RigState, S, V, X
@@ -97,13 +98,8 @@ def _apply_event(which, y, contact, c, t, impacts):
     if which == 3:                                               # stuck (friction.py (F2))
         y[V] = 0.0
         return STUCK
-    f_h = net_force(y, c)
     if contact == STUCK:                                         # broke away (F3)
-        if y[X] <= 0.0 and f_h < 0.0:
-            return 1
-        if y[X] >= c.L and f_h > 0.0:
-            return 2
-        return 0
+        return int(break_away_mode(y, net_force(y, c), c))
     if contact != 0:                                             # released from the cap
         return STUCK if c.friction_model != 0.0 else 0
     cap = 0.0 if which == 0 else c.L
