@@ -25,18 +25,10 @@ class MissingExtraError(HydroRigError):
     """An optional feature was asked for, but its pip extra is not installed."""
 
 
-def missing_module(feature: str):
-    """Return the first module of ``feature`` that cannot be imported, or None."""
-    for module in FEATURES[feature][1]:
-        if importlib.util.find_spec(module) is None:
-            return module
-    return None
-
-
 def require(feature: str) -> None:
     """Raise :class:`MissingExtraError` (one line) if ``feature``'s extra is not installed."""
-    module = missing_module(feature)
-    if module is not None:
-        extra, _, title = FEATURES[feature]
-        raise MissingExtraError(f'{title} needs {module}, which is not installed: '
-                                f'pip install "hydro_rig_sim[{extra}]"')
+    extra, modules, title = FEATURES[feature]
+    for module in modules:
+        if importlib.util.find_spec(module) is None:
+            raise MissingExtraError(f'{title} needs {module}, which is not installed: '
+                                    f'pip install "hydro_rig_sim[{extra}]"')
