@@ -216,16 +216,12 @@ def build_array(snapshot: DiagnosticsSnapshot, stamp_ns: int):
 
 def emulator_snapshot(emu, node_name: str, contact: str, clock: str, **more) -> \
         DiagnosticsSnapshot:
-    """Return the snapshot figures an emulator gives (live and offline alike)."""
+    """Return the snapshot figures a RigEmulator gives (live and offline alike)."""
     sim_t = emu.t
-    ages = {}
-    for name in INPUTS:
-        t_cmd = emu.last_command_time_s.get(name)
-        ages[name] = None if t_cmd is None else sim_t - t_cmd
-    scenario = getattr(emu.scenario, 'name', None) or ''
+    ages = {name: None if t is None else sim_t - t for name, t in emu.last_command_time_s.items()}
     return DiagnosticsSnapshot(
         node_name=node_name, sim_time_s=sim_t, ticks=emu.index, contact=contact,
         prv_setpoint_pa=emu.prv_setpoint, bdcv_command=emu.bdcv_command,
-        sources=dict(emu.command_sources), command_ages_s=ages, scenario=scenario,
-        sample_rate_hz=1e9 / emu.period_ns, clock=clock,
-        faults=tuple(getattr(emu, 'active_faults', ()) or ()), **more)
+        sources=dict(emu.command_sources), command_ages_s=ages,
+        scenario=emu.scenario.name if emu.scenario else '', sample_rate_hz=1e9 / emu.period_ns,
+        clock=clock, faults=emu.active_faults, **more)
