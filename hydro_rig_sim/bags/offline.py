@@ -89,11 +89,11 @@ def write_offline_bag(out_dir: Path | str,
     else:
         emu = make_emulator(src, seed, parameters=parameters,
                             sensor_parameters=sensor_parameters, sample_rate_hz=sample_rate_hz)
-    scenario = getattr(emu, 'scenario', None)
+    scenario = emu.scenario
     if duration is None:
-        duration = getattr(scenario, 'duration', None) if scenario is not None else None
-        if duration is None:
+        if scenario is None:
             raise BagError('no duration given and the emulator has no scenario duration')
+        duration = scenario.duration
     if not (duration > 0 and math.isfinite(duration)):
         raise BagError(f'duration must be > 0 s (got {duration})')
     rate = 1e9 / emu.period_ns   # the emulator's tick rate: what its stamps advance by
@@ -107,15 +107,14 @@ def write_offline_bag(out_dir: Path | str,
     use_batch = reason is None
 
     topics = published_topics(ground_truth=ground_truth, diagnostics=diagnostics, clock=clock)
-    if not getattr(emu, 'faults', ()):   # ground_truth/faults only when faults are configured
+    if not emu.faults:   # ground_truth/faults only when faults are configured
         topics = [t for t in topics if t.name != FAULTS_TOPIC]
     rel_to_abs = {t.name: resolve_topic(t.name, namespace) for t in topics}
     specs = [TopicSpec(rel_to_abs[t.name], t.type, (offered_qos(t),)) for t in topics]
     meta = {
         'hydro_rig_sim.writer': 'offline',
         'hydro_rig_sim.seed': str(seed),
-        'hydro_rig_sim.scenario': str(getattr(scenario, 'name',
-                                              src if isinstance(src, str) else '')),
+        'hydro_rig_sim.scenario': scenario.name if scenario is not None else '',
         'hydro_rig_sim.duration_s': repr(float(duration)),
         'hydro_rig_sim.sample_rate_hz': repr(rate),
         'hydro_rig_sim.ambient_pressure_pa': repr(float(ambient_pressure)),
