@@ -11,8 +11,9 @@ rosbags' own ``McapWriter`` that differs in three ways, none of which the public
   ``rosbag2_storage_mcap`` writes and reads them back;
 * chunks close at a configurable size and are flushed to the OS at once, so a killed recorder
   leaves a file readable up to its last chunk;
-* :class:`BulkChunks` appends whole chunks laid out elsewhere (``mcap_bulk``, the offline batch
-  path) and keeps the counters rosbags writes the summary and ``metadata.yaml`` from.
+* :class:`BulkChunks` (``BagWriter.bulk_chunks()``) appends whole chunks laid out elsewhere
+  (``mcap_bulk``, the offline batch path) and keeps the counters rosbags writes the summary
+  and ``metadata.yaml`` from.
 
 ``write()`` emits the same Message record as ``McapWriter.write`` (opcode 0x05, channel id,
 sequence 0, log and publish time) without its per-record buffer; ``test/test_bags_storage.py``
@@ -131,10 +132,6 @@ class JazzyWriter(Writer):
         if self.storage is None:
             return None
         return self.storage.bio.tell() + self.storage.pending_bytes()
-
-    def bulk_chunks(self) -> BulkChunks:
-        """Return a :class:`BulkChunks` appending whole chunks to this open bag."""
-        return BulkChunks(self)
 
 
 class BulkChunks:

@@ -160,7 +160,7 @@ class BagWriter:
 
     def bulk_chunks(self) -> BulkChunks:
         """Return the writer of whole chunks (``mcap_bulk``); the bag must be open."""
-        return self._writer.bulk_chunks()
+        return BulkChunks(self._writer)
 
     def flush(self) -> None:
         """Close the pending chunk (if it holds messages) and hand it to the OS."""
