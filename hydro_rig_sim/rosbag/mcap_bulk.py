@@ -6,17 +6,11 @@ has every message ready at once, so this module lays out the chunks itself, in e
 form the MCAP storage writer produces message by message: the same Message records
 (opcode 0x05, channel, sequence 0, log time = publish time), the same chunk boundaries (a
 chunk is closed after the record that takes it past ``chunk_bytes``; the first chunk starts
-with the schema and channel records rosbags put there), Message Index records per channel
-in the order of their first message in the chunk, and the same Chunk Index entries. The
-chunks go through ``BagWriter.bulk_chunks()`` (``mcap_storage.BulkChunks``, the one module that
-touches rosbags' internals), which also keeps the counters rosbags writes the summary, the
-footer and ``metadata.yaml`` from at ``BagWriter.close()``; so the file is byte for byte what
-``BagWriter.write`` would give (test/test_bags_batch.py checks that, record for record against
-rosbags' own Writer, and reads the result with rosbags, the ``mcap`` library and
-``@mcap/core``).
-
-Specification: https://mcap.dev/spec (records Message 0x05, Chunk 0x06, Message Index 0x07,
-Chunk Index 0x08).
+with the schema and channel records rosbags put there). The chunk records, indexes and
+counters are written by ``BagWriter.bulk_chunks()`` (``mcap_storage.BulkChunks``; that module
+cites the MCAP specification of the records), so the file is byte for byte what
+``BagWriter.write`` would give (test/test_bags_batch.py checks that record for record, and
+reads the result with rosbags, the ``mcap`` library and ``@mcap/core``).
 """
 
 from __future__ import annotations
