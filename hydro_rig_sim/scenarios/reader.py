@@ -50,6 +50,15 @@ def integer(value, where, low, high) -> int:
     return int(value)
 
 
+def choice(data: dict, key: str, choices: tuple, where: str) -> str:
+    """Return ``data[key]`` (default: the first of ``choices``) if it is one of them."""
+    value = data.get(key, choices[0])
+    if value not in choices:
+        raise ScenarioError(f'{where}.{key}: must be {" or ".join(map(repr, choices))} '
+                            f'(got {value!r})')
+    return value
+
+
 def read_profile(data, where: str, low: float, high: float, warnings: list):
     """Read a Profile or Segments for one input of range [low, high]; append warnings."""
     if not isinstance(data, dict) or not ({'points', 'segments'} & set(data)):
@@ -85,10 +94,7 @@ def _sized_list(value, where: str, items: str, noun: str, limit: int) -> list:
 
 
 def _points(data, where, low, high) -> Profile:
-    interpolation = data.get('interpolation', 'step')
-    if interpolation not in ('step', 'linear'):
-        raise ScenarioError(f"{where}.interpolation: must be 'step' or 'linear' "
-                            f'(got {interpolation!r})')
+    interpolation = choice(data, 'interpolation', ('step', 'linear'), where)
     points = _sized_list(data['points'], f'{where}.points', '[t, value]', 'points',
                          MAX_POINTS)
     times, values = [], []
@@ -176,9 +182,7 @@ def _sine(start, duration, f, where):
 
 def _chirp(start, duration, f, where):
     f0, f1 = number(f['f0'], f'{where}.f0'), number(f['f1'], f'{where}.f1')
-    sweep = f.get('sweep', 'linear')
-    if sweep not in ('linear', 'logarithmic'):
-        raise ScenarioError(f"{where}.sweep: must be 'linear' or 'logarithmic' (got {sweep!r})")
+    sweep = choice(f, 'sweep', ('linear', 'logarithmic'), where)
     if f0 < 0 or f1 < 0 or (sweep == 'logarithmic' and (f0 <= 0 or f1 <= 0 or f0 == f1)):
         raise ScenarioError(f'{where}: f0, f1 must be >= 0 Hz (> 0 and different for a '
                             f'logarithmic sweep), got {f0:g}, {f1:g}')
@@ -200,9 +204,7 @@ def _multisine(start, duration, f, where):
     amps = tuple(number(x, f'{where}.amplitudes[{i}]') for i, x in enumerate(amps))
     if min(freqs) < 0 or not any(amps):
         raise ScenarioError(f'{where}: frequencies must be >= 0 Hz and some amplitude non-zero')
-    phases = f.get('phases', 'random')
-    if phases not in ('random', 'schroeder'):
-        raise ScenarioError(f"{where}.phases: must be 'random' or 'schroeder' (got {phases!r})")
+    phases = choice(f, 'phases', ('random', 'schroeder'), where)
     seed = integer(f.get('seed', 0), f'{where}.seed', 0, 2 ** 63 - 1)
     return SEGMENT_TYPES['multisine'](start, duration, freqs, amps,
                                       number(f.get('offset', 0.0), f'{where}.offset'), seed,
