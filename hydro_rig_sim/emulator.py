@@ -76,13 +76,13 @@ class RigEmulator:
         self.reset()
 
     # -- commands -------------------------------------------------------------
-    def command_prv(self, value: float, received_at: float | None = None) -> str | None:
+    def command_prv(self, value: float) -> str | None:
         """PRV outlet pressure setpoint [Pa gauge]; returns None or why it was changed/refused."""
-        return self._command('prv', value, received_at)
+        return self._command('prv', value)
 
-    def command_bdcv(self, value: float, received_at: float | None = None) -> str | None:
+    def command_bdcv(self, value: float) -> str | None:
         """BDCV spool command [-1, 1]; returns None or why it was changed/refused."""
-        return self._command('bdcv', value, received_at)
+        return self._command('bdcv', value)
 
     def _limits(self, name):
         return command_limits(name, self.rig.params.p_prv_max)
@@ -114,13 +114,13 @@ class RigEmulator:
                 out.append(np.full(n, self._commands[name]))
         return tuple(out)
 
-    def _command(self, name, value, received_at):
+    def _command(self, name, value):
         value, reason = check_command(name, float(value), self.rig.params.p_prv_max)
         if value is None:
             return reason
         self._commands[name] = value
         self._from_scenario[name] = False
-        self.last_command_time_s[name] = self.t if received_at is None else received_at
+        self.last_command_time_s[name] = self.t
         return reason
 
     @property

@@ -298,15 +298,19 @@ class Prbs:
         return 0.0
 
 
-def check_finite(segment, samples: int = 129) -> str | None:
+#: Points at which check_finite evaluates a segment (its ends included).
+CHECK_POINTS = 129
+
+
+def check_finite(segment) -> str | None:
     """
-    Evaluate ``segment.value`` at ``samples`` points over [0, duration] (ends included).
+    Evaluate ``segment.value`` at CHECK_POINTS points over [0, duration] (ends included).
 
     Return None if every value is finite, else why not (the first failing local time).
     This is the dense check on top of the bounds of the module docstring.
     """
-    last = max(2, int(samples)) - 1
-    for i in range(last + 1):
+    last = CHECK_POINTS - 1
+    for i in range(CHECK_POINTS):
         tau = segment.duration * (i / last)
         try:
             v = segment.value(tau)
