@@ -20,7 +20,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Sequence
 
-from hydro_rig_sim.interface.topics import TOPICS
+from hydro_rig_sim.interface.topics import qos_profile, QoSSpec, TOPICS
 from hydro_rig_sim.rosbag.qos import Qos, qos_to_rosbags
 
 from .topics import COMMAND_QOS, offered_qos, resolve_topic
@@ -76,14 +76,8 @@ def discovered(topic: PlannedTopic, infos) -> PlannedTopic:
 
 def subscription_qos(topic: PlannedTopic, depth: int):
     """Return the recorder's rclpy QoSProfile for ``topic`` (keep last ``depth``)."""
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=depth,
-        reliability=(ReliabilityPolicy.RELIABLE if topic.reliable
-                     else ReliabilityPolicy.BEST_EFFORT),
-        durability=(DurabilityPolicy.TRANSIENT_LOCAL if topic.transient_local
-                    else DurabilityPolicy.VOLATILE))
+    return qos_profile(QoSSpec('reliable' if topic.reliable else 'best_effort', 'keep_last',
+                               depth, 'transient_local' if topic.transient_local else 'volatile'))
 
 
 def bag_topic(topic: PlannedTopic, infos):
