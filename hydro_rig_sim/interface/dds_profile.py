@@ -17,8 +17,8 @@ takes).  The profile's participants announce every 100 ms, so a lockstep rig sta
 
 ``use_node_profile`` points Fast DDS at ``fastdds_profile.xml`` (a default participant profile
 and a default DataWriter profile, timing only) through ``FASTRTPS_DEFAULT_PROFILES_FILE``,
-before the first participant: the node calls it, the recorder uses :func:`node_profile`.  A profile file of the user's own
-is left alone, as is any other RMW implementation.
+before the first participant: the node calls it, the recorder uses :func:`node_profile`.
+A profile file of the user's own is left alone, as is any other RMW implementation.
 """
 
 from __future__ import annotations
