@@ -9,14 +9,30 @@ the recording itself (replay.difference_noise), so the cost is a chi-square. A t
 that the parameters refuse (ParameterError) or on which the model diverges gets a flat
 penalty residual, which the trust region treats as a failed step.
 
-Piston shift (``--supply recorded``, a window that starts after the replay): the stroke
-integrates the supply, so the smoothed supply's error (its noise, and its bias where the
-supply rises fast) moves the piston position at the window's start, which shifts the impact
-instant and with it the phase of the whole post-impact oscillation. Fitted parameters would
-absorb it (a line loss to slow the stroke). So the position at the window start is moved by a
-nuisance unknown dx (not written to the parameter file), with the prior N(0, sigma_x^2), one
-extra residual row, where sigma_x is the spread of x there over the input-noise draws (below)
-plus PISTON_PRIOR_FLOOR (errors in variables, for the input's effect on the state).
+Nuisance unknowns (``--supply recorded``; not written to the parameter file), errors in
+variables for the smoothed supply, each with a Gaussian prior as one extra residual row:
+- the piston position at the window start (a window after the replay's start). The stroke
+  integrates the supply, so the smoothed supply's error moves the piston there, which shifts
+  the impact instant and with it the phase of the whole post-impact oscillation, and fitted
+  parameters would absorb it (a line loss to slow the stroke). The unknown sets x at k0 (from
+  x_ref, x there with the start values); its prior row is x's move from where the replay
+  brought it over sigma_x, the spread of x there over the input-noise draws (below) plus
+  PISTON_PRIOR_FLOOR. (The same cost as a shift dx added to the replay's x with the prior
+  N(0, sigma_x^2), which was used first: but the replay's x at k0 moves by about 0.2 mm per
+  1 % of lambda_A, so the shift and lambda_A formed a narrow valley along which the trust
+  region stalled short of the minimum.)
+- the supply level over the window: a constant added to the smoothed supply where the
+  window's own smoother acts (replay.SupplySmoother.weight), with the prior sigma of the
+  window mean over the input-noise draws. The fitted signals inform it too: in the tested case
+  the line loss lambda_A is set by the difference of supply and P_A during the stroke (0.7
+  bar), so a level error of the P_PRV samples' mean (their noise over the window, about 0.8
+  kPa) was, unabsorbed, an error of about 1 % in lambda_A.
+
+Jacobian: forward differences with the relative step STAGE_STEP in the continuation's
+stages; central differences with DIFF_STEP in the final stage and the refits. The replay is
+rough at the scale of the small step (its discrete substep decisions move the chi-square by
+about 0.3 per 1e-5 of lambda_A at the optimum of the tested case); with that step the final
+stage stopped up to 2 % of lambda_A short of the minimum of the chi-square.
 
 Global stage (no local minima): the post-impact oscillation makes the cost multimodal in the
 parameters that set its frequency. The fit runs a continuation over the window length
@@ -53,7 +69,8 @@ from .uncertainty import bandwidth, correlation, hac_covariance
 
 FIRST_STAGE = 20
 GROWTH = 1.3
-DIFF_STEP = 1e-4
+DIFF_STEP = 3e-3          # relative steps of the Jacobian: final stage and refits (central)
+STAGE_STEP = 1e-4         # the continuation's stages (forward)
 STAGE_TOL = 1e-3
 FINAL_TOL = 1e-8
 NOISE_DRAWS = 16
@@ -66,7 +83,7 @@ MULTI_START_FACTORS = (0.5, 2.0)
 #: The other starts are tried when the first fit's mean squared normalised residual exceeds
 #: this (1 = the sensor noise alone; the input's noise adds to it).
 ACCEPT_COST = 2.0
-SHIFT_SCALE = 1e-3        # m: scale of the piston-shift unknown
+NUISANCE_SCALE = {'piston': 1e-3, 'level': 1e3}    # m, Pa: scales of the nuisance unknowns
 SHIFT_STARTS = (-5e-4, 5e-4)   # m: the shift's other starts
 PISTON_PRIOR_FLOOR = 1e-4  # m added in quadrature to the propagated spread of x
 
@@ -98,8 +115,9 @@ class FitResult:
     white: bool = True
     lag: int = 0
     effective_samples: float = 0.0
-    offset: float = 0.0        # fitted piston shift at the window start [m] (recorded supply)
-    offset_sigma: float = 0.0
+    # nuisance unknown -> (fitted change, 1 sigma): 'piston' at the window start [m], supply
+    # 'level' over the window [Pa] (recorded supply only)
+    nuisance: dict = field(default_factory=dict)
     at_bound: tuple = ()
     starts: int = 1
 
@@ -138,7 +156,7 @@ class Problem:
     def __init__(self, recording, base: RigParameters, names, k0: int, k1: int,
                  supply: str = 'recorded', replayer=None):
         self.base, self.names = base, tuple(names)
-        self.replayer = replayer or Replayer(recording, supply)
+        self.replayer = replayer or Replayer(recording, supply, (k0, k1))
         self.k0, self.k1 = k0, k1
         fitted = FITTED_SIGNALS + (('p_prv',) if supply == 'command' else ())
         self.signals = [s for s in fitted if s in recording.signals]
@@ -153,16 +171,19 @@ class Problem:
         self.size = int(sum(np.isfinite(self.data[s]).sum() for s in self.signals))
         if self.size < MIN_POINTS:
             raise ParameterError(f'--window: only {self.size} samples to fit in the window')
+        rep = self.replayer
+        self.supply = rep.supply.copy() if rep.smoother is not None else None
+        # The nuisance unknowns after the parameters (prescribed supply only): the piston
+        # position at k0 (a window after the start), the supply level over the window (noise).
+        self.nuisance = [u for u, use in (('piston', k0 > recording.start),
+                                          ('level', rep.supply_noise > 0))
+                         if use and self.supply is not None]
+        self.x_ref, self.prior_sigma = self.input_spread()
         scales = [_scale_and_bounds(n, getattr(base, n)) for n in self.names]
-        self.offset = supply == 'recorded' and k0 > recording.start
-        self.scale = np.array([s[0] for s in scales] + [SHIFT_SCALE] * self.offset)
-        self.lower = np.array([s[1] for s in scales] + [-np.inf] * self.offset)
-        self.upper = np.array([s[2] for s in scales] + [np.inf] * self.offset)
-        self.theta0 = np.array([getattr(base, n) for n in self.names] + [0.0] * self.offset)
-        self.theta0 = self.theta0 / self.scale
-        self.base_supply = (self.replayer.supply.copy() if self.replayer.smoother is not None
-                            else None)
-        self.offset_sigma = self.piston_spread() if self.offset else 0.0
+        scales += [(NUISANCE_SCALE[u], -np.inf, np.inf) for u in self.nuisance]
+        self.scale, self.lower, self.upper = (np.array(c) for c in zip(*scales))
+        self.theta0 = np.array([getattr(base, n) for n in self.names] +
+                               [0.0] * len(self.nuisance)) / self.scale
         self.evaluations = 0
 
     def noise_draws(self):
@@ -170,53 +191,68 @@ class Problem:
         rep = self.replayer
         rng = np.random.default_rng(NOISE_SEED)
         for _ in range(NOISE_DRAWS):
-            yield rep.smoother(rep.supply_noise * rng.standard_normal(len(self.base_supply)))
+            yield rep.smoother(rep.supply_noise * rng.standard_normal(len(self.supply)))
 
-    def piston_spread(self) -> float:
-        """Return the prior sigma of the piston shift: x at k0 over the input-noise draws [m]."""
-        rep = self.replayer
-        xs = []
-        if rep.smoother is not None and rep.supply_noise > 0:
+    def input_spread(self) -> tuple[float, np.ndarray]:
+        """
+        Return x at k0 from the start values, and the nuisance unknowns' prior sigmas.
+
+        Over the input-noise draws: the spread of x at k0 (plus PISTON_PRIOR_FLOOR), and of the
+        supply's mean over the window.
+        """
+        rep, sigmas, x_ref = self.replayer, [], 0.0
+        draws = list(self.noise_draws()) if 'level' in self.nuisance else []
+        if 'piston' in self.nuisance:
+            x_ref, xs = rep.simulate(self.base, self.k0)['x'][self.k0], []
             try:
-                for draw in self.noise_draws():
-                    rep.set_supply(self.base_supply + draw)
+                for draw in draws:
+                    rep.set_supply(self.supply + draw)
                     xs.append(rep.simulate(self.base, self.k0)['x'][self.k0])
             except ModelDivergedError:
                 pass
             finally:
-                rep.set_supply(self.base_supply)
-        spread = float(np.std(xs, ddof=1)) if len(xs) > 2 else 0.0
-        return math.hypot(spread, PISTON_PRIOR_FLOOR)
+                rep.set_supply(self.supply)
+            spread = float(np.std(xs, ddof=1)) if len(xs) > 2 else 0.0
+            sigmas.append(math.hypot(spread, PISTON_PRIOR_FLOOR))
+        if 'level' in self.nuisance:
+            window = slice(self.k0 - rep.start, self.k1 + 1 - rep.start)
+            sigmas.append(float(np.std([np.mean(d[window]) for d in draws], ddof=1)))
+        return x_ref, np.array(sigmas)
 
     def params(self, theta) -> RigParameters:
         n = len(self.names)
         return self.base.replace(**dict(zip(self.names, map(float, theta[:n] * self.scale[:n]))))
 
-    def errors(self, theta, end: int | None = None) -> dict:
-        """{signal: simulated - recorded over [k0, end]} (NaN where nothing was recorded)."""
-        stop = self.k1 if end is None else end
-        shift = (self.k0, theta[-1] * SHIFT_SCALE) if self.offset else (-1, 0.0)
-        sim = self.replayer.simulate(self.params(theta), stop, shift, self.k0)
-        return {s: sim[s][self.k0:stop + 1] - self.data[s][:stop + 1 - self.k0]
-                for s in self.signals}
+    def errors(self, theta, end: int | None = None) -> tuple[dict, np.ndarray]:
+        """
+        ({signal: simulated - recorded over [k0, end]}, the nuisance unknowns' prior rows).
 
-    def prior(self, theta) -> np.ndarray:
-        """Return the piston shift's prior residual row (none without the shift)."""
-        if not self.offset:
-            return np.zeros(0)
-        return np.array([theta[-1] * SHIFT_SCALE / self.offset_sigma])
+        NaN where nothing was recorded. The prior rows, each over its prior sigma: the piston's
+        move at k0 from where the replay brought it; the supply level's change.
+        """
+        stop = self.k1 if end is None else end
+        rep, extra = self.replayer, dict(zip(self.nuisance, theta[len(self.names):] *
+                                             self.scale[len(self.names):]))
+        shift = (self.k0, self.x_ref + extra['piston']) if 'piston' in extra else (-1, 0.0)
+        if self.supply is not None:
+            rep.set_supply(self.supply + extra.get('level', 0.0) * rep.smoother.weight)
+        sim = rep.simulate(self.params(theta), stop, shift, self.k0)
+        moved = {'piston': shift[1] - sim['x'][self.k0], 'level': extra.get('level')}
+        prior = np.array([moved[u] for u in self.nuisance]) / self.prior_sigma
+        return {s: sim[s][self.k0:stop + 1] - self.data[s][:stop + 1 - self.k0]
+                for s in self.signals}, prior
 
     def residuals(self, theta, end: int, anchor=None, weight: float = 0.0) -> np.ndarray:
         self.evaluations += 1
         length = sum(int(np.isfinite(self.data[s][:end + 1 - self.k0]).sum())
                      for s in self.signals)
         try:
-            err = self.errors(theta, end)
+            err, prior = self.errors(theta, end)
         except (ParameterError, ModelDivergedError):
-            base = np.full(length, PENALTY)
+            base, prior = np.full(length, PENALTY), np.zeros(len(self.nuisance))
         else:
             base = np.concatenate([e[np.isfinite(e)] / self.noise[s] for s, e in err.items()])
-        parts = [base, self.prior(theta)]
+        parts = [base, prior]
         if weight > 0.0:
             parts.append(weight * (theta - anchor))
         return np.concatenate(parts)
@@ -245,29 +281,32 @@ class Problem:
         """
         rep = self.replayer
         rng = np.random.default_rng(NOISE_SEED)
-        saved = {s: d.copy() for s, d in self.data.items()}
-        prescribed = rep.smoother is not None and rep.supply_noise > 0
+        saved, supply = {s: d.copy() for s, d in self.data.items()}, self.supply
+        prescribed = 'level' in self.nuisance
         out = []
         try:
             for _ in range(NOISE_DRAWS):
                 for s in self.signals:
                     self.data[s] = saved[s] + self.noise[s] * rng.standard_normal(len(saved[s]))
                 if prescribed:
-                    rep.set_supply(self.base_supply + rep.smoother(
-                        rep.supply_noise * rng.standard_normal(len(self.base_supply))))
-                res = least_squares(self.residuals, theta, bounds=(self.lower, self.upper),
-                                    x_scale=1.0, diff_step=DIFF_STEP, method='trf',
-                                    args=(self.k1, None, 0.0), xtol=1e-6, ftol=1e-6,
-                                    gtol=1e-6, max_nfev=REFIT_EVALUATIONS)
-                out.append(res.x)
+                    self.supply = supply + rep.smoother(
+                        rep.supply_noise * rng.standard_normal(len(supply)))
+                out.append(self.solve(theta, self.k1, 1e-6, REFIT_EVALUATIONS).x)
         finally:
-            self.data = saved
+            self.data, self.supply = saved, supply
             if prescribed:
-                rep.set_supply(self.base_supply)
+                rep.set_supply(supply)
         return np.array(out)
 
+    def solve(self, theta, end: int, tol: float, max_nfev=None, anchor=None, weight=0.0):
+        """Return least_squares from theta over [k0, end] (see DIFF_STEP for the Jacobian)."""
+        step, jac = (DIFF_STEP, '3-point') if end == self.k1 else (STAGE_STEP, '2-point')
+        return least_squares(self.residuals, theta, bounds=(self.lower, self.upper), x_scale=1.0,
+                             diff_step=step, jac=jac, method='trf', args=(end, anchor, weight),
+                             xtol=tol, ftol=tol, gtol=tol, max_nfev=max_nfev)
+
     def rms(self, theta) -> tuple[dict, float]:
-        err = self.errors(theta)
+        err = self.errors(theta)[0]
         per = {s: float(np.sqrt(np.nanmean(e ** 2))) for s, e in err.items()}
         total = math.sqrt(sum((per[s] / self.noise[s]) ** 2 for s in per) / len(per))
         return per, total
@@ -281,9 +320,7 @@ def staged(prob: Problem, theta, ends, tol_last: float):
         final = end == ends[-1]
         tol = tol_last if final else STAGE_TOL
         weight = 0.0 if final else ANCHOR * math.sqrt(end + 1 - prob.k0)
-        res = least_squares(prob.residuals, theta, bounds=(prob.lower, prob.upper),
-                            x_scale=1.0, diff_step=DIFF_STEP, method='trf',
-                            args=(end, anchor, weight), xtol=tol, ftol=tol, gtol=tol)
+        res = prob.solve(theta, end, tol, anchor=anchor, weight=weight)
         theta = res.x
     return res
 
@@ -296,10 +333,10 @@ def starts(prob: Problem) -> list:
     """
     theta = np.clip(prob.theta0, prob.lower, prob.upper)
     out = [theta]
-    if prob.offset:
+    if 'piston' in prob.nuisance:
         for dx in SHIFT_STARTS:
             t = theta.copy()
-            t[-1] = dx / SHIFT_SCALE
+            t[len(prob.names)] = dx / NUISANCE_SCALE['piston']
             out.append(t)
     for j in range(len(prob.names)):
         for factor in MULTI_START_FACTORS:
@@ -331,10 +368,7 @@ def fit(recording, base: RigParameters, names, k0: int, k1: int,
             if trial.cost < best.cost:
                 best = trial
         if best is not res:
-            res = least_squares(prob.residuals, best.x, bounds=(prob.lower, prob.upper),
-                                x_scale=1.0, diff_step=DIFF_STEP, method='trf',
-                                args=(k1, None, 0.0), xtol=FINAL_TOL, ftol=FINAL_TOL,
-                                gtol=FINAL_TOL)
+            res = prob.solve(best.x, k1, FINAL_TOL)
     theta = res.x
     params = prob.params(theta)
     rms_after, cost_after = prob.rms(theta)
@@ -362,8 +396,8 @@ def fit(recording, base: RigParameters, names, k0: int, k1: int,
         noise=dict(prob.noise), expected=expected,
         sensitivity=dict(zip(names, np.abs(sens[:n]))), white=white, lag=lag,
         effective_samples=n_eff,
-        offset=float(theta[-1] * SHIFT_SCALE) if prob.offset else 0.0,
-        offset_sigma=float(sig_total[-1] * SHIFT_SCALE) if prob.offset else 0.0,
+        nuisance={u: (float(moved), float(sig)) for u, moved, sig in zip(
+            prob.nuisance, prob.errors(theta)[1] * prob.prior_sigma, sig_total[n:] * scale[n:])},
         at_bound=at_bound, starts=trials)
 
 

@@ -11,11 +11,18 @@ smoother", Anal. Chem. 75, 2003, 3631) that models the sensor's first-order lag 
 z the recorded samples, y the sensor's noise-free output, U the inverse of the sensor filter
 (a bidiagonal matrix) and D3 third differences; lam by generalised cross-validation (Craven &
 Wahba, Numer. Math. 31, 1979, 377): the lam on a grid of log10(lam) that minimises
-n |y - z|^2 / (n - tr S)^2, S = (I + lam (D3 U)^T D3 U)^-1, with tr S estimated from seeded
-random +-1 probes (Hutchinson, Commun. Stat. Simul. 18, 1989, 1059). The discrepancy
-principle (residual RMS = the estimated noise) was used first: a noise estimate 5 % low made
-it pick a lam 100 times smaller and leave about twice the supply noise in the window. P_s is
-then prescribed as a ramp between the grid points: the replay runs the lag
+n |y - z|^2 / (n - gamma tr S)^2, S = (I + lam (D3 U)^T D3 U)^-1, with tr S estimated from
+seeded random +-1 probes (Hutchinson, Commun. Stat. Simul. 18, 1989, 1059) and gamma = 1.4
+against GCV's tendency to undersmooth (Kim & Gu, J. R. Stat. Soc. B 66, 2004, 337). The
+discrepancy principle (residual RMS = the estimated noise) was used first: a noise estimate
+5 % low made it pick a lam 100 times smaller and leave about twice the supply noise in the
+window. Over the fitted window (and WINDOW_MARGIN samples each side) a second smoother with
+first differences (|D1 U y|^2, a constant where the data show no change) and its own lam
+replaces the first, blended in over the first half of the margin: one lam for the whole
+recording is set by the fast rise of the supply at the start and leaves its noise at scales
+of tens of samples in a quiet window, where P_A's post-impact oscillation turns it into
+errors of the line loss (doc/calibration.md, Coverage). P_s is then prescribed as a ramp
+between the grid points: the replay runs the lag
 model with its time constant set to RAMP_TAU and, over (t_k, t_k+1], the setpoint that takes
 the lag from P_s[k] exactly to P_s[k+1] (an exponential segment that is within 1.3 % of the
 straight line), so no hold adds a half-sample delay. The smoother is linear for a fixed lam,
@@ -67,13 +74,18 @@ OUTPUTS = ('p_a', 'p_b', 'q_a', 'q_b', 'p_prv', 'x')
 SUPPLY_MODES = ('recorded', 'command')
 #: Time constant of the lag that ramps the prescribed supply, in sample periods.
 RAMP_TAU = 4.0
-#: Order of the smoother's differences; the range and grid step of log10(lam) that GCV
-#: searches; the seeded random probes of the trace estimate.
+#: Order of the smoother's differences (the window's own smoother: LOCAL_ORDER); the range
+#: and grid step of log10(lam) that GCV searches; the seeded random probes of the trace
+#: estimate; GCV's gamma.
 SMOOTH_ORDER = 3
 LOG_LAM_RANGE = (-3.0, 12.0)
 LOG_LAM_STEP = 0.25
 TRACE_PROBES = 32
 TRACE_SEED = 20261224
+GCV_GAMMA = 1.4
+#: Samples by which the window's own smoother reaches beyond the fitted window.
+WINDOW_MARGIN = 100
+LOCAL_ORDER = 1
 #: Steps per model step over a fitted window (``fine_from``, see Replayer.simulate).
 FINE_STEPS = 4
 
@@ -84,7 +96,7 @@ def replay(y, contact, period, targets, u_cmd, c, dt_max, n_out, out, events, re
     Advance y over n_out - 1 grid intervals; out[k] = (P_A, P_B, Q_A, Q_B, P_s, x) at t_k.
 
     targets[k] (PRV setpoint) and u_cmd[k] act on (t_k, t_k+1]; with ``reset`` (a prescribed
-    supply) P_s is set to reset[k] at t_k; shift = (k, dx) moves a free piston by dx at t_k
+    supply) P_s is set to reset[k] at t_k; shift = (k, x) puts a free piston at x at t_k
     (kept within [0, L]); from grid index ``fine_from`` on the step is dt_max / FINE_STEPS.
     Returns (status, rows_written).
     """
@@ -96,7 +108,7 @@ def replay(y, contact, period, targets, u_cmd, c, dt_max, n_out, out, events, re
         if reset is not None:
             y[PS] = reset[k]
         if k == shift[0] and contact == 0:
-            y[X] = min(max(y[X] + shift[1], 0.0), c.L)
+            y[X] = min(max(shift[1], 0.0), c.L)
         if fine_from is not None and k == max(fine_from, 0):
             step = dt_max / FINE_STEPS
         contact, n_events, status = advance_ws(y, contact, k * period, period, targets[k],
@@ -164,47 +176,71 @@ def difference_noise(z: np.ndarray) -> float:
     return float(1.4826 * np.median(np.abs(d - np.median(d))) / math.sqrt(20.0))
 
 
+def whittaker(z: np.ndarray, gain: float, sigma: float, order: int = 3) -> tuple:
+    """
+    Return (U, solver of I + lam P, lam): the smoother of the module docstring for samples z.
+
+    lam is chosen by GCV from z; ``sigma`` (the P_PRV noise estimated from the recording) only
+    says whether there is noise to smooth (0: lam stays at its lowest).
+    """
+    n = len(z)
+    unfilter = unfilter_matrix(n, gain)
+    diff = sparse.eye(n, format='csc')
+    for _ in range(order):
+        diff = diff[1:] - diff[:-1]
+    m = diff @ unfilter
+    penalty, eye = (m.T @ m).tocsc(), sparse.eye(n, format='csc')
+    lo, hi = LOG_LAM_RANGE
+    lam, solver = 10.0 ** lo, splu((eye + 10.0 ** lo * penalty).tocsc())
+    if sigma > 0 and n > SMOOTH_ORDER + 2:
+        probes = np.random.default_rng(TRACE_SEED).choice([-1.0, 1.0], (n, TRACE_PROBES))
+        best = math.inf
+        for log_lam in np.arange(lo, hi + 1e-9, LOG_LAM_STEP):
+            trial = splu((eye + 10.0 ** log_lam * penalty).tocsc())
+            residual = trial.solve(z) - z
+            # Hutchinson's estimate of tr(S), S = (I + lam P)^-1 (the fit's degrees).
+            trace = float(np.mean(np.sum(probes * trial.solve(probes), axis=0)))
+            score = n * float(residual @ residual) / max(n - GCV_GAMMA * trace, 1.0) ** 2
+            if score < best:
+                best, lam, solver = score, 10.0 ** log_lam, trial
+    return unfilter, solver, lam
+
+
 class SupplySmoother:
     """
     The linear smoother from recorded P_PRV samples to the supply P_s (module docstring).
 
-    lam is chosen by GCV from the samples z; ``sigma`` (the P_PRV noise estimated from the
-    recording) only says whether there is noise to smooth (0: lam stays at its lowest).
+    With ``window`` = (i0, i1), indices into z of the fitted samples: over that span (widened
+    by WINDOW_MARGIN each side) a second smoother with its own GCV lam replaces the first,
+    blended in over the first half of the margin.
     """
 
-    def __init__(self, z: np.ndarray, gain: float, sigma: float):
-        n = len(z)
-        self.unfilter = unfilter_matrix(n, gain)
-        diff = sparse.eye(n, format='csc')
-        for _ in range(SMOOTH_ORDER):
-            diff = diff[1:] - diff[:-1]
-        m = diff @ self.unfilter
-        self.penalty = (m.T @ m).tocsc()
-        self.eye = sparse.eye(n, format='csc')
-        lo, hi = LOG_LAM_RANGE
-        self.lam = 10.0 ** lo
-        self.solver = splu((self.eye + self.lam * self.penalty).tocsc())
-        if sigma > 0 and n > SMOOTH_ORDER + 2:
-            probes = np.random.default_rng(TRACE_SEED).choice([-1.0, 1.0], (n, TRACE_PROBES))
-            best = math.inf
-            for log_lam in np.arange(lo, hi + 1e-9, LOG_LAM_STEP):
-                solver = splu((self.eye + 10.0 ** log_lam * self.penalty).tocsc())
-                residual = solver.solve(z) - z
-                # Hutchinson's estimate of tr(S), S = (I + lam P)^-1 (the fit's degrees).
-                trace = float(np.mean(np.sum(probes * solver.solve(probes), axis=0)))
-                score = n * float(residual @ residual) / max(n - trace, 1.0) ** 2
-                if score < best:
-                    best, self.lam, self.solver = score, 10.0 ** log_lam, solver
+    def __init__(self, z: np.ndarray, gain: float, sigma: float, window=None):
+        self.unfilter, self.solver, self.lam = whittaker(z, gain, sigma)
+        lo, hi = window or (0, len(z))
+        lo, hi = max(0, lo - WINDOW_MARGIN), min(len(z), hi + WINDOW_MARGIN)
+        self.local, self.weight = None, np.ones(len(z))   # weight: where the second one acts
+        if (lo, hi) != (0, len(z)) and hi - lo > SMOOTH_ORDER + 2:
+            self.weight[:lo] = 0.0
+            if lo:
+                self.weight[lo:] = np.clip(np.arange(1, len(z) - lo + 1) / (0.5 * WINDOW_MARGIN),
+                                           0.0, 1.0)
+            self.local = lo, hi, whittaker(z[lo:hi], gain, sigma, LOCAL_ORDER)
 
     def __call__(self, z: np.ndarray) -> np.ndarray:
         """Return the supply estimate from samples z (linear in z)."""
-        return self.unfilter @ self.solver.solve(np.asarray(z, dtype=float))
+        z = np.asarray(z, dtype=float)
+        out = self.unfilter @ self.solver.solve(z)
+        if self.local is not None:
+            lo, hi, (unfilter, solver, _) = self.local
+            out[lo:hi] += self.weight[lo:hi] * (unfilter @ solver.solve(z[lo:hi]) - out[lo:hi])
+        return out
 
 
 class Replayer:
     """The recording's inputs prepared once; ``simulate(params)`` runs the replay."""
 
-    def __init__(self, recording, supply: str = 'recorded'):
+    def __init__(self, recording, supply: str = 'recorded', window=None):
         if supply not in SUPPLY_MODES:
             raise ParameterError(f'--supply {supply}: must be recorded or command')
         self.recording, self.mode = recording, supply
@@ -217,7 +253,9 @@ class Replayer:
         raw = recording.supply()[self.start:]
         self.supply_noise = difference_noise(recording.signals['p_prv'])
         if supply == 'recorded':
-            self.smoother = SupplySmoother(raw, self.gain['p_prv'], self.supply_noise)
+            self.smoother = SupplySmoother(raw, self.gain['p_prv'], self.supply_noise, None if
+                                           window is None else (window[0] - self.start,
+                                                                window[1] + 1 - self.start))
             self.set_supply(self.smoother(raw))
         else:
             if recording.prv_command is None:
@@ -248,7 +286,7 @@ class Replayer:
         """
         {signal: array over grid points 0..end} as the sensors read it (NaN before start).
 
-        'x' is the piston position (no sensor); shift = (grid index, dx): see ``replay``.
+        'x' is the piston position (no sensor); shift = (grid index, x): see ``replay``.
         From grid index ``fine_from`` on (the fitted window) the model steps at params.dt /
         FINE_STEPS (see the module docstring).
         """

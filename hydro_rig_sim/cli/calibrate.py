@@ -137,7 +137,7 @@ def cmd_calibrate(args) -> int:
     where = f'{where}, at {rec.start * rec.period:.3f} s'
 
     check_request(names, base, rec, args.supply)
-    replayer = Replayer(rec, args.supply)
+    replayer = Replayer(rec, args.supply, (k0, k1))
     probe_sensitivity(names, base, replayer, k0, k1)
 
     used = [s for s in ('p_a', 'p_b', 'q_a', 'q_b') if s in rec.signals]
@@ -173,9 +173,12 @@ def format_result(result, seconds: float) -> str:
         lines.append(f'  {name} = {value:.6g} +- {sigma:.2g} {units[name]} (1 sigma, {rel}: '
                      f'residuals {result.sigma_fit[name]:.2g}, supply noise '
                      f'{result.sigma_supply[name]:.2g}; start {result.start[name]:.6g})')
-    if result.offset_sigma:
-        lines.append(f'  (nuisance: piston shift at the window start {result.offset * 1e3:.3f} '
-                     f'+- {result.offset_sigma * 1e3:.3f} mm)')
+    what = {'piston': ('piston moved at the window start', 1e-3, 'mm'),
+            'level': ('supply level over the window', 1e3, 'kPa')}
+    for name, (change, sigma) in result.nuisance.items():
+        label, scale, unit = what[name]
+        lines.append(f'  (nuisance: {label} {change / scale:+.3f}, position/level +- '
+                     f'{sigma / scale:.3f} {unit})')
     lines.append(f"  (supply noise: effect of the recorded P_PRV's noise, sigma "
                  f'{result.supply_noise:.0f} Pa, on the fit; residual correlation: HAC '
                  f'bandwidth {result.lag} samples, {result.effective_samples:.0f} effective)')
