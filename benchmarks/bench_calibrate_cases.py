@@ -87,9 +87,13 @@ def main_cases() -> None:
             table_print((f'tested case (E_max x0.5, lambda_A x1.3), seed {seed}',
                          run(bag(f't{seed}', seed=seed, parameters=TESTED), TESTED,
                              'E_max,lambda_A', *win)))
+        table_print(('tested case, seed 0, the default window (the whole recording)',
+                     run(bag('t0', parameters=TESTED), TESTED, 'E_max,lambda_A')))
         c4 = {'c4': 1.5 * D.c4}
         table_print(('c4 x1.5, fitted over the stroke (0.2..0.9 s)',
                      run(bag('c4', parameters=c4), c4, 'c4', '--window', '0.2:0.9')))
+        table_print(('c4 x1.5, the default window (the whole recording)',
+                     run(bag('c4', parameters=c4), c4, 'c4')))
         c45 = {'c4': 1.5 * D.c4, 'c5': 1.5 * D.c5}
         table_print(('c4 and c5 x1.5 (0.2..0.9 s)',
                      run(bag('c45', parameters=c45), c45, 'c4,c5', '--window', '0.2:0.9')))

@@ -3,9 +3,11 @@ Coverage of ``hydro_rig calibrate``'s reported sigma over repeated noisy recordi
 
 The tested case (paper scenario, E_max x 0.5, lambda_A x 1.3, default sensor noise), one
 offline bag per seed, fitted from the defaults over the window 0.85..1.149 s as the CLI does.
-Prints per seed the exit verdict and each parameter's z = (fitted - true) / sigma, then the
-coverage: the share of (seed, parameter) pairs with |z| <= 3 among the trusted fits (the
-contract asks for at least 95 %), and how many fits were trusted and within 2 %.
+Prints per seed the exit verdict and each parameter's z = (fitted - true) / sigma; per
+parameter over the trusted fits the mean error (and its standard error), RMS and largest
+error, median sigma and RMS z; then the coverage: the share of (seed, parameter) pairs with
+|z| <= 3 among the trusted fits (the contract asks for at least 95 %), and how many fits
+were trusted and within 2 %.
 
     python benchmarks/bench_calibrate_coverage.py [--seeds N] [--first S]
 """
@@ -20,6 +22,7 @@ from hydro_rig_sim.calibration.fit import fit
 from hydro_rig_sim.calibration.recording import load_recording
 from hydro_rig_sim.calibration.verdict import verdict
 from hydro_rig_sim.model import RigParameters
+import numpy as np
 
 DEFAULTS = RigParameters.defaults()
 TRUTH = {'E_max': 0.5 * DEFAULTS.E_max, 'lambda_A': 1.3 * DEFAULTS.lambda_A}
@@ -33,6 +36,7 @@ def main() -> None:
     parser.add_argument('--first', type=int, default=100)
     args = parser.parse_args()
     inside = total = trusted = close = 0
+    errors, sigmas = {k: [] for k in TRUTH}, {k: [] for k in TRUTH}
     t_start = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         for seed in range(args.first, args.first + args.seeds):
@@ -52,6 +56,16 @@ def main() -> None:
                 close += all(abs(e) < 0.02 for e in err.values())
                 inside += sum(abs(v) <= 3.0 for v in z.values())
                 total += len(z)
+                for k, v in TRUTH.items():
+                    errors[k].append(err[k])
+                    sigmas[k].append(result.sigma[k] / v)
+    for k in TRUTH:
+        e, s = 100 * np.array(errors[k]), 100 * np.array(sigmas[k])
+        if len(e) > 1:
+            print(f'{k}: {np.sum(np.abs(e) <= 3 * s)} of {len(e)} within 3 sigma; error mean '
+                  f'{e.mean():+.3f} % (standard error {e.std(ddof=1) / np.sqrt(len(e)):.3f} %), '
+                  f'RMS {np.sqrt(np.mean(e ** 2)):.3f} %, largest {np.abs(e).max():.3f} %; '
+                  f'median sigma {np.median(s):.3f} %; RMS z {np.sqrt(np.mean((e / s) ** 2)):.2f}')
     print(f'coverage: {inside} of {total} parameter estimates within 3 sigma of the truth '
           f'({100 * inside / max(total, 1):.1f} %) over {trusted} trusted fits of '
           f'{args.seeds} seeds; trusted and within 2 %: {close} of {args.seeds} '

@@ -9,30 +9,18 @@ the recording itself (replay.difference_noise), so the cost is a chi-square. A t
 that the parameters refuse (ParameterError) or on which the model diverges gets a flat
 penalty residual, which the trust region treats as a failed step.
 
-Nuisance unknowns (``--supply recorded``; not written to the parameter file), errors in
+Nuisance unknowns (``--supply recorded``; not written to the parameter file): errors in
 variables for the smoothed supply, each with a Gaussian prior as one extra residual row:
-- the piston position at the window start (a window after the replay's start). The stroke
-  integrates the supply, so the smoothed supply's error moves the piston there, which shifts
-  the impact instant and with it the phase of the whole post-impact oscillation, and fitted
-  parameters would absorb it (a line loss to slow the stroke). The unknown sets x at k0 (from
-  x_ref, x there with the start values); its prior row is x's move from where the replay
-  brought it over sigma_x, the spread of x there over the input-noise draws (below) plus
-  PISTON_PRIOR_FLOOR. (The same cost as a shift dx added to the replay's x with the prior
-  N(0, sigma_x^2), which was used first: but the replay's x at k0 moves by about 0.2 mm per
-  1 % of lambda_A, so the shift and lambda_A formed a narrow valley along which the trust
-  region stalled short of the minimum.)
-- the supply level over the window: a constant added to the smoothed supply where the
-  window's own smoother acts (replay.SupplySmoother.weight), with the prior sigma of the
-  window mean over the input-noise draws. The fitted signals inform it too: in the tested case
-  the line loss lambda_A is set by the difference of supply and P_A during the stroke (0.7
-  bar), so a level error of the P_PRV samples' mean (their noise over the window, about 0.8
-  kPa) was, unabsorbed, an error of about 1 % in lambda_A.
+- the piston position at k0 (a window after the replay's start): the supply's error moves
+  the piston there and with it the impact instant. The unknown sets x at k0 (from x_ref, x
+  there with the start values); the prior row is x's move from where the replay brought it
+  over sigma_x, the spread of x there over the input-noise draws plus PISTON_PRIOR_FLOOR;
+- the supply level over the window: a constant added where the window's own smoother acts
+  (replay.SupplySmoother.weight), its prior sigma that of the window mean over the draws.
 
-Jacobian: forward differences with the relative step STAGE_STEP in the continuation's
-stages; central differences with DIFF_STEP in the final stage and the refits. The replay is
-rough at the scale of the small step (its discrete substep decisions move the chi-square by
-about 0.3 per 1e-5 of lambda_A at the optimum of the tested case); with that step the final
-stage stopped up to 2 % of lambda_A short of the minimum of the chi-square.
+Jacobian: the relative step STAGE_STEP (forward) in the continuation's stages and the other
+starts' loose fits; DIFF_STEP in the fits over the whole window to FINAL_TOL (central) and in
+the refits (forward): the replay is rough at the small step's scale (doc/calibration.md).
 
 Global stage (no local minima): the post-impact oscillation makes the cost multimodal in the
 parameters that set its frequency. The fit runs a continuation over the window length
@@ -46,10 +34,8 @@ plus a parametric bootstrap (Efron & Tibshirani, *An Introduction to the Bootstr
 sec. 6.5) of the noise, input included: NOISE_DRAWS seeded copies of the recording, each with
 white noise of the sensors' estimated sigma added to the fitted signals and the P_PRV noise
 (through the same smoother) added to the prescribed supply, are refitted from the optimum
-(``refit_draws``). A linearised propagation, d theta = -(J^T J)^-1 J^T dr, was tried first
-and covered the truth too rarely: the supply's noise moves the impact instant, and the
-refit's answer to a phase shift is not linear. The bootstrap's covariance is added to the
-HAC one (conservative: the sensor noise is counted twice, but it is the small part).
+(``refit_draws``); their covariance is added to the HAC one (conservative: the sensor noise
+is counted twice, but it is the small part).
 """
 
 from __future__ import annotations
@@ -69,7 +55,7 @@ from .uncertainty import bandwidth, correlation, hac_covariance
 
 FIRST_STAGE = 20
 GROWTH = 1.3
-DIFF_STEP = 3e-3          # relative steps of the Jacobian: final stage and refits (central)
+DIFF_STEP = 3e-3          # relative steps of the Jacobian: over the window, tight
 STAGE_STEP = 1e-4         # the continuation's stages (forward)
 STAGE_TOL = 1e-3
 FINAL_TOL = 1e-8
@@ -110,7 +96,6 @@ class FitResult:
     message: str
     converged: bool = True
     noise: dict = field(default_factory=dict)       # signal -> sensor noise sigma (estimated)
-    expected: dict = field(default_factory=dict)    # signal -> RMS the noise alone leaves
     sensitivity: dict = field(default_factory=dict)  # name -> |d r / d ln value| (noise units)
     white: bool = True
     lag: int = 0
@@ -173,10 +158,11 @@ class Problem:
             raise ParameterError(f'--window: only {self.size} samples to fit in the window')
         rep = self.replayer
         self.supply = rep.supply.copy() if rep.smoother is not None else None
+        self.noisy_input = self.supply is not None and rep.supply_noise > 0
         # The nuisance unknowns after the parameters (prescribed supply only): the piston
         # position at k0 (a window after the start), the supply level over the window (noise).
         self.nuisance = [u for u, use in (('piston', k0 > recording.start),
-                                          ('level', rep.supply_noise > 0))
+                                          ('level', self.noisy_input))
                          if use and self.supply is not None]
         self.x_ref, self.prior_sigma = self.input_spread()
         scales = [_scale_and_bounds(n, getattr(base, n)) for n in self.names]
@@ -188,8 +174,7 @@ class Problem:
 
     def noise_draws(self):
         """Yield NOISE_DRAWS seeded supply perturbations (the input noise, smoothed)."""
-        rep = self.replayer
-        rng = np.random.default_rng(NOISE_SEED)
+        rep, rng = self.replayer, np.random.default_rng(NOISE_SEED)
         for _ in range(NOISE_DRAWS):
             yield rep.smoother(rep.supply_noise * rng.standard_normal(len(self.supply)))
 
@@ -201,7 +186,7 @@ class Problem:
         supply's mean over the window.
         """
         rep, sigmas, x_ref = self.replayer, [], 0.0
-        draws = list(self.noise_draws()) if 'level' in self.nuisance else []
+        draws = list(self.noise_draws()) if self.noisy_input else []
         if 'piston' in self.nuisance:
             x_ref, xs = rep.simulate(self.base, self.k0)['x'][self.k0], []
             try:
@@ -279,28 +264,26 @@ class Problem:
         samples and, with a prescribed supply, the P_PRV noise through the smoother to the
         supply; the fit restarts from theta (final stage, at most REFIT_EVALUATIONS runs).
         """
-        rep = self.replayer
-        rng = np.random.default_rng(NOISE_SEED)
+        rep, rng, out = self.replayer, np.random.default_rng(NOISE_SEED), []
         saved, supply = {s: d.copy() for s, d in self.data.items()}, self.supply
-        prescribed = 'level' in self.nuisance
-        out = []
         try:
             for _ in range(NOISE_DRAWS):
                 for s in self.signals:
                     self.data[s] = saved[s] + self.noise[s] * rng.standard_normal(len(saved[s]))
-                if prescribed:
+                if self.noisy_input:
                     self.supply = supply + rep.smoother(
                         rep.supply_noise * rng.standard_normal(len(supply)))
                 out.append(self.solve(theta, self.k1, 1e-6, REFIT_EVALUATIONS).x)
         finally:
             self.data, self.supply = saved, supply
-            if prescribed:
+            if supply is not None:
                 rep.set_supply(supply)
         return np.array(out)
 
     def solve(self, theta, end: int, tol: float, max_nfev=None, anchor=None, weight=0.0):
-        """Return least_squares from theta over [k0, end] (see DIFF_STEP for the Jacobian)."""
-        step, jac = (DIFF_STEP, '3-point') if end == self.k1 else (STAGE_STEP, '2-point')
+        """Return least_squares from theta over [k0, end] (the Jacobian: module docstring)."""
+        step = DIFF_STEP if end == self.k1 and tol < STAGE_TOL else STAGE_STEP
+        jac = '3-point' if end == self.k1 and tol <= FINAL_TOL else '2-point'
         return least_squares(self.residuals, theta, bounds=(self.lower, self.upper), x_scale=1.0,
                              diff_step=step, jac=jac, method='trf', args=(end, anchor, weight),
                              xtol=tol, ftol=tol, gtol=tol, max_nfev=max_nfev)
@@ -314,13 +297,11 @@ class Problem:
 
 def staged(prob: Problem, theta, ends, tol_last: float):
     """Run the continuation over the window from theta; return the last least_squares result."""
-    res = None
     anchor = theta.copy()
     for end in ends:
         final = end == ends[-1]
-        tol = tol_last if final else STAGE_TOL
-        weight = 0.0 if final else ANCHOR * math.sqrt(end + 1 - prob.k0)
-        res = prob.solve(theta, end, tol, anchor=anchor, weight=weight)
+        res = prob.solve(theta, end, tol_last if final else STAGE_TOL, anchor=anchor,
+                         weight=0.0 if final else ANCHOR * math.sqrt(end + 1 - prob.k0))
         theta = res.x
     return res
 
@@ -361,12 +342,9 @@ def fit(recording, base: RigParameters, names, k0: int, k1: int,
     if not res.cost <= ACCEPT_COST * prob.size / 2.0:
         # Not at the noise level from the given start: try the others (loosely), polish the
         # best once.
-        best = res
-        for theta in candidates[1:]:
-            trial = staged(prob, theta, ends, STAGE_TOL)
-            trials += 1
-            if trial.cost < best.cost:
-                best = trial
+        trials = len(candidates)
+        best = min([res] + [staged(prob, theta, ends, STAGE_TOL) for theta in candidates[1:]],
+                   key=lambda r: r.cost)
         if best is not res:
             res = prob.solve(best.x, k1, FINAL_TOL)
     theta = res.x
@@ -386,14 +364,13 @@ def fit(recording, base: RigParameters, names, k0: int, k1: int,
     at_bound = tuple(names[j] for j in range(n)
                      if np.isclose(theta[j], prob.lower[j], rtol=1e-6, atol=1e-9)
                      or np.isclose(theta[j], prob.upper[j], rtol=1e-6, atol=1e-9))
-    expected = dict(prob.noise)
     return FitResult(
         names, {k: getattr(base, k) for k in names}, {k: getattr(params, k) for k in names},
         dict(zip(names, sig_total[:n] * scale[:n])), dict(zip(names, sig_fit[:n] * scale[:n])),
         dict(zip(names, sig_supply[:n] * scale[:n])), prob.replayer.supply_noise,
         corr[:n, :n], rms_before, rms_after, cost_before, cost_after, params, prob.size,
         prob.evaluations, res.message, converged=bool(res.status > 0),
-        noise=dict(prob.noise), expected=expected,
+        noise=dict(prob.noise),
         sensitivity=dict(zip(names, np.abs(sens[:n]))), white=white, lag=lag,
         effective_samples=n_eff,
         nuisance={u: (float(moved), float(sig)) for u, moved, sig in zip(

@@ -13,16 +13,12 @@ z the recorded samples, y the sensor's noise-free output, U the inverse of the s
 Wahba, Numer. Math. 31, 1979, 377): the lam on a grid of log10(lam) that minimises
 n |y - z|^2 / (n - gamma tr S)^2, S = (I + lam (D3 U)^T D3 U)^-1, with tr S estimated from
 seeded random +-1 probes (Hutchinson, Commun. Stat. Simul. 18, 1989, 1059) and gamma = 1.4
-against GCV's tendency to undersmooth (Kim & Gu, J. R. Stat. Soc. B 66, 2004, 337). The
-discrepancy principle (residual RMS = the estimated noise) was used first: a noise estimate
-5 % low made it pick a lam 100 times smaller and leave about twice the supply noise in the
-window. Over the fitted window (and WINDOW_MARGIN samples each side) a second smoother with
-first differences (|D1 U y|^2, a constant where the data show no change) and its own lam
-replaces the first, blended in over the first half of the margin: one lam for the whole
-recording is set by the fast rise of the supply at the start and leaves its noise at scales
-of tens of samples in a quiet window, where P_A's post-impact oscillation turns it into
-errors of the line loss (doc/calibration.md, Coverage). P_s is then prescribed as a ramp
-between the grid points: the replay runs the lag
+against GCV's tendency to undersmooth (Kim & Gu, J. R. Stat. Soc. B 66, 2004, 337). Over
+the fitted window (and WINDOW_MARGIN samples each side) a second smoother, with first
+differences (a constant where the data show no change) and its own lam, replaces the first
+(blended in over the first half of the margin): one lam for the whole recording is set by
+the supply's fast rise at the start (doc/calibration.md, Methods). P_s is then prescribed
+as a ramp between the grid points: the replay runs the lag
 model with its time constant set to RAMP_TAU and, over (t_k, t_k+1], the setpoint that takes
 the lag from P_s[k] exactly to P_s[k+1] (an exponential segment that is within 1.3 % of the
 straight line), so no hold adds a half-sample delay. The smoother is linear for a fixed lam,
@@ -176,7 +172,7 @@ def difference_noise(z: np.ndarray) -> float:
     return float(1.4826 * np.median(np.abs(d - np.median(d))) / math.sqrt(20.0))
 
 
-def whittaker(z: np.ndarray, gain: float, sigma: float, order: int = 3) -> tuple:
+def whittaker(z: np.ndarray, gain: float, sigma: float, order: int = SMOOTH_ORDER) -> tuple:
     """
     Return (U, solver of I + lam P, lam): the smoother of the module docstring for samples z.
 
@@ -192,7 +188,7 @@ def whittaker(z: np.ndarray, gain: float, sigma: float, order: int = 3) -> tuple
     penalty, eye = (m.T @ m).tocsc(), sparse.eye(n, format='csc')
     lo, hi = LOG_LAM_RANGE
     lam, solver = 10.0 ** lo, splu((eye + 10.0 ** lo * penalty).tocsc())
-    if sigma > 0 and n > SMOOTH_ORDER + 2:
+    if sigma > 0 and n > order + 2:
         probes = np.random.default_rng(TRACE_SEED).choice([-1.0, 1.0], (n, TRACE_PROBES))
         best = math.inf
         for log_lam in np.arange(lo, hi + 1e-9, LOG_LAM_STEP):
@@ -211,15 +207,15 @@ class SupplySmoother:
     The linear smoother from recorded P_PRV samples to the supply P_s (module docstring).
 
     With ``window`` = (i0, i1), indices into z of the fitted samples: over that span (widened
-    by WINDOW_MARGIN each side) a second smoother with its own GCV lam replaces the first,
-    blended in over the first half of the margin.
+    by WINDOW_MARGIN each side) a second smoother (LOCAL_ORDER, its own lam) replaces the
+    first with the weight ``weight`` (0 before the span, rising to 1 over half the margin).
     """
 
     def __init__(self, z: np.ndarray, gain: float, sigma: float, window=None):
-        self.unfilter, self.solver, self.lam = whittaker(z, gain, sigma)
+        self.unfilter, self.solver, _ = whittaker(z, gain, sigma)
         lo, hi = window or (0, len(z))
         lo, hi = max(0, lo - WINDOW_MARGIN), min(len(z), hi + WINDOW_MARGIN)
-        self.local, self.weight = None, np.ones(len(z))   # weight: where the second one acts
+        self.local, self.weight = None, np.ones(len(z))
         if (lo, hi) != (0, len(z)) and hi - lo > SMOOTH_ORDER + 2:
             self.weight[:lo] = 0.0
             if lo:

@@ -173,12 +173,12 @@ def format_result(result, seconds: float) -> str:
         lines.append(f'  {name} = {value:.6g} +- {sigma:.2g} {units[name]} (1 sigma, {rel}: '
                      f'residuals {result.sigma_fit[name]:.2g}, supply noise '
                      f'{result.sigma_supply[name]:.2g}; start {result.start[name]:.6g})')
-    what = {'piston': ('piston moved at the window start', 1e-3, 'mm'),
-            'level': ('supply level over the window', 1e3, 'kPa')}
+    what = {'piston': ('the piston at the window start moved {:+.3f} mm from where the replay '
+                       'brought it (position +- {:.3f} mm)', 1e-3),
+            'level': ('the supply level over the window {:+.3f} +- {:.3f} kPa', 1e3)}
     for name, (change, sigma) in result.nuisance.items():
-        label, scale, unit = what[name]
-        lines.append(f'  (nuisance: {label} {change / scale:+.3f}, position/level +- '
-                     f'{sigma / scale:.3f} {unit})')
+        text, scale = what[name]
+        lines.append(f'  (nuisance: {text.format(change / scale, sigma / scale)})')
     lines.append(f"  (supply noise: effect of the recorded P_PRV's noise, sigma "
                  f'{result.supply_noise:.0f} Pa, on the fit; residual correlation: HAC '
                  f'bandwidth {result.lag} samples, {result.effective_samples:.0f} effective)')
