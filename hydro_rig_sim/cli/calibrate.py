@@ -137,7 +137,7 @@ def cmd_calibrate(args) -> int:
     where = f'{where}, at {rec.start * rec.period:.3f} s'
 
     check_request(names, base, rec, args.supply)
-    replayer = Replayer(rec, args.supply)
+    replayer = Replayer(rec, args.supply, (k0, k1))
     probe_sensitivity(names, base, replayer, k0, k1)
 
     used = [s for s in ('p_a', 'p_b', 'q_a', 'q_b') if s in rec.signals]
@@ -173,9 +173,12 @@ def format_result(result, seconds: float) -> str:
         lines.append(f'  {name} = {value:.6g} +- {sigma:.2g} {units[name]} (1 sigma, {rel}: '
                      f'residuals {result.sigma_fit[name]:.2g}, supply noise '
                      f'{result.sigma_supply[name]:.2g}; start {result.start[name]:.6g})')
-    if result.offset_sigma:
-        lines.append(f'  (nuisance: piston shift at the window start {result.offset * 1e3:.3f} '
-                     f'+- {result.offset_sigma * 1e3:.3f} mm)')
+    what = {'piston': ('the piston at the window start moved {:+.3f} mm from where the replay '
+                       'brought it (position +- {:.3f} mm)', 1e-3),
+            'level': ('the supply level over the window {:+.3f} +- {:.3f} kPa', 1e3)}
+    for name, (change, sigma) in result.nuisance.items():
+        text, scale = what[name]
+        lines.append(f'  (nuisance: {text.format(change / scale, sigma / scale)})')
     lines.append(f"  (supply noise: effect of the recorded P_PRV's noise, sigma "
                  f'{result.supply_noise:.0f} Pa, on the fit; residual correlation: HAC '
                  f'bandwidth {result.lag} samples, {result.effective_samples:.0f} effective)')
