@@ -8,7 +8,7 @@ noise sigma) by central differences of the replay of a noise-free bag. Prints th
 the relative 1 sigma of E_max and lambda_A (a) with the supply known (the piston's position at
 the window start then follows from the stroke), (b) with that position unknown, (c) with the
 supply level over the window unknown as well, measured by the P_PRV samples there: (b) and
-(c) have the fit's nuisance unknowns (calibration/fit.py).
+(c) have the fit's nuisance unknowns (calibration/problem.py).
 
     python benchmarks/bench_calibrate_bound.py
 """
@@ -18,7 +18,7 @@ from pathlib import Path
 import tempfile
 
 from hydro_rig_sim.bags import write_offline_bag
-from hydro_rig_sim.calibration.fit import DIFF_STEP
+from hydro_rig_sim.calibration.problem import DIFF_STEP
 from hydro_rig_sim.calibration.recording import load_recording
 from hydro_rig_sim.calibration.replay import Replayer, sensor_filter
 from hydro_rig_sim.model import RigParameters

@@ -104,6 +104,9 @@ def main_cases() -> None:
         table_print(('tau_prv x2, --supply command (prv/command recorded)',
                      run(tmp / 'tau_cmd', tau, 'tau_prv', '--supply', 'command',
                          '--window', '0.0:0.3')))
+        with_prv_command(bag('t0', parameters=TESTED), tmp / 't0_cmd', 1.1e6)
+        table_print(('tested case, seed 0, --supply command (prv/command recorded)',
+                     run(tmp / 't0_cmd', TESTED, 'E_max,lambda_A', '--supply', 'command', *win)))
         table_print(('lab preset data (air, dynamic PRV), default model',
                      run(bag('lab', 'lab', duration=1.3, seed=3, parameters=lab_changes),
                          lab_changes, 'E_max', '--window', '1.0:1.299')))

@@ -7,9 +7,11 @@ Prints per seed the exit verdict and each parameter's z = (fitted - true) / sigm
 parameter over the trusted fits the mean error (and its standard error), RMS and largest
 error, median sigma and RMS z; then the coverage: the share of (seed, parameter) pairs with
 |z| <= 3 among the trusted fits (the contract asks for at least 95 %), and how many fits
-were trusted and within 2 %.
+were trusted and within 2 %. ``--supply command``: each bag gets the PRV setpoint (11 bar) as
+a recorded prv/command, and the fit runs the PRV from it (``hydro_rig calibrate --supply
+command``).
 
-    python benchmarks/bench_calibrate_coverage.py [--seeds N] [--first S]
+    python benchmarks/bench_calibrate_coverage.py [--seeds N] [--first S] [--supply MODE]
 """
 
 import argparse
@@ -17,6 +19,7 @@ from pathlib import Path
 import tempfile
 import time
 
+from bench_calibrate_cases import with_prv_command
 from hydro_rig_sim.bags import write_offline_bag
 from hydro_rig_sim.calibration.fit import fit
 from hydro_rig_sim.calibration.recording import load_recording
@@ -34,6 +37,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     parser.add_argument('--seeds', type=int, default=20)
     parser.add_argument('--first', type=int, default=100)
+    parser.add_argument('--supply', choices=('recorded', 'command'), default='recorded')
     args = parser.parse_args()
     inside = total = trusted = close = 0
     errors, sigmas = {k: [] for k in TRUTH}, {k: [] for k in TRUTH}
@@ -42,8 +46,11 @@ def main() -> None:
         for seed in range(args.first, args.first + args.seeds):
             bag = Path(tmp) / f's{seed}'
             write_offline_bag(bag, 'paper', duration=1.15, seed=seed, parameters=TRUTH)
+            if args.supply == 'command':
+                with_prv_command(bag, Path(tmp) / f'c{seed}', 1.1e6)
+                bag = Path(tmp) / f'c{seed}'
             rec = load_recording(bag)
-            result = fit(rec, DEFAULTS, tuple(TRUTH), *WINDOW)
+            result = fit(rec, DEFAULTS, tuple(TRUTH), *WINDOW, args.supply)
             reasons = verdict(result, rec)
             z = {k: (result.values[k] - v) / result.sigma[k] for k, v in TRUTH.items()}
             err = {k: result.values[k] / v - 1.0 for k, v in TRUTH.items()}

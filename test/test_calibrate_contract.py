@@ -203,3 +203,23 @@ def test_main_returns_the_not_trusted_status(bags, tmp_path):
     assert main(['calibrate', str(bags / 'lab'), '--fit', 'lambda_B', '--window', '1.0:1.2',
                  '--out', str(out)]) == 3
     assert out.read_text().startswith('# not trusted: ')
+
+
+def test_supply_command_sigma_covers_the_noise_of_the_initial_samples(bags, capsys, tmp_path):
+    """
+    --supply command: the replay starts from the first (noisy) samples; the sigma covers that.
+
+    Their noise moves the impact instant; taken as exact it biased lambda_A by 30 of its sigma.
+    """
+    float64 = jazzy_typestore().types['std_msgs/msg/Float64']
+    spec = TopicSpec('/prv/command', 'std_msgs/msg/Float64')
+    copy_bag(bags / 'rig', tmp_path / 'cmd', extra=[(spec, [(0, float64(data=1.1e6))])])
+    code, text, _ = run_cli(capsys, tmp_path / 'cmd', '--fit', 'E_max,lambda_A', '--supply',
+                            'command', '--window', '0.85:1.149', '--out', tmp_path / 'f.yaml')
+    assert code == 0, text
+    fitted = load_parameters(str(tmp_path / 'f.yaml'))
+    for name, true in TRUTH.items():
+        line = next(x for x in text.splitlines() if x.strip().startswith(name + ' ='))
+        sigma = float(line.split('+-')[1].split()[0])
+        assert abs(getattr(fitted, name) - true) < 3 * sigma, line
+        assert getattr(fitted, name) == pytest.approx(true, rel=0.02), line

@@ -22,7 +22,7 @@ as a ramp between the grid points: the replay runs the lag
 model with its time constant set to RAMP_TAU and, over (t_k, t_k+1], the setpoint that takes
 the lag from P_s[k] exactly to P_s[k+1] (an exponential segment that is within 1.3 % of the
 straight line), so no hold adds a half-sample delay. The smoother is linear for a fixed lam,
-so the effect of the input's noise on the fit can be propagated (fit.py).
+so the effect of the input's noise on the fit can be propagated (problem.py).
 
 ``command``: the model runs the PRV itself (its ``prv_model``, lag or dynamic, with its
 parameters) from the recorded setpoint command ``prv/command``, so the PRV's parameters
@@ -68,6 +68,8 @@ from scipy.sparse.linalg import splu
 #: Columns of the replay output, in this order.
 OUTPUTS = ('p_a', 'p_b', 'q_a', 'q_b', 'p_prv', 'x')
 SUPPLY_MODES = ('recorded', 'command')
+#: The samples the initial pressures are taken from (Replayer.initial_offset), in this order.
+INITIAL_SIGNALS = ('p_a', 'p_b', 'p_prv')
 #: Time constant of the lag that ramps the prescribed supply, in sample periods.
 RAMP_TAU = 4.0
 #: Order of the smoother's differences (the window's own smoother: LOCAL_ORDER); the range
@@ -260,6 +262,9 @@ class Replayer:
                     'it, or use --supply recorded')
             self.smoother = None
             self.targets = np.ascontiguousarray(recording.prv_command[self.start:-1])
+        # Added to the initial P_A, P_B, P_PRV taken from the first samples (problem.py draws
+        # their noise here in ``command`` mode).
+        self.initial_offset = np.zeros(len(INITIAL_SIGNALS))
         self.out = np.zeros((recording.n, len(OUTPUTS)))
         self.events = np.zeros((256, EVENT_COLUMNS))
 
@@ -291,6 +296,8 @@ class Replayer:
         state, _ = initial_state(self.recording, params)
         coeffs = self.coefficients(params)
         y = np.array(state, dtype=np.float64)
+        for i, offset in zip((PA, PB, PS), self.initial_offset):
+            y[i] = max(y[i] + offset, params.P_v)
         reset = None
         if self.mode == 'recorded':
             y[PS] = self.supply[0]

@@ -15,7 +15,7 @@ small. Two terms are therefore combined:
    the Bartlett kernel keeping S positive semi-definite. The bandwidth L is the first lag at
    which the residuals' pooled autocorrelation falls inside the white-noise band
    +-2/sqrt(T) (T instants in the window); for white residuals S -> B and cov -> B^-1;
-2. the propagated noise of the prescribed input (fit.py's linearised Monte Carlo).
+2. the input's and the sensors' noise refitted: problem.py's parametric bootstrap.
 
 ``whiteness`` says whether the residuals decorrelate within the window: if the
 autocorrelation stays outside the band beyond MAX_LAG_FRACTION of the window, no bandwidth
