@@ -98,7 +98,9 @@ bench: $(STAMP)
 	  python benchmarks/bench_lockstep.py; python benchmarks/bench_discovery.py; \
 	  python benchmarks/bench_record_lockstep.py; \
 	  python benchmarks/bench_console.py; \
-	  python benchmarks/bench_calibrate_coverage.py'
+	  python benchmarks/bench_calibrate_coverage.py; \
+	  python benchmarks/bench_calibrate_coverage.py --supply command; \
+	  python benchmarks/bench_calibrate_live.py; python benchmarks/bench_calibrate_live.py --lockstep'
 
 SOAK_S ?= 3600
 soak: $(STAMP)
