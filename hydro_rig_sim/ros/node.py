@@ -20,24 +20,17 @@ continues.
 
 from __future__ import annotations
 
-import math
 import threading
-import time
 from typing import Callable, Dict, Optional, Tuple
 
 from hydro_rig_sim import extras
 from hydro_rig_sim.emulator import RigEmulator
 from hydro_rig_sim.errors import HydroRigError, one_line, ScenarioError
 from hydro_rig_sim.faults import read_faults
-from hydro_rig_sim.interface import diagnostics as D
-from hydro_rig_sim.interface.messages import cdr_matches_rmw
-from hydro_rig_sim.interface.topics import (CLOCK_TOPIC, DIAGNOSTICS_TOPIC, FAULTS_TOPIC,
-                                            msg_class, NODE_NAME, qos_profile, TOPICS,
-                                            TOPICS_BY_NAME)
-from hydro_rig_sim.model import Contact
-from hydro_rig_sim.units import NS_PER_S
+from hydro_rig_sim.interface.diagnostics import DiagnosticsSnapshot
+from hydro_rig_sim.interface.topics import (CLOCK_TOPIC, FAULTS_TOPIC, msg_class, NODE_NAME,
+                                            qos_profile, TOPICS, TOPICS_BY_NAME)
 from rcl_interfaces.msg import SetParametersResult
-import rclpy
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rclpy.qos_overriding_options import QoSOverridingOptions
@@ -48,11 +41,10 @@ from std_srvs.srv import Trigger
 from ._impl import param_binding
 from ._impl.commands import command_inputs
 from ._impl.pacing import GcStats, LagStats
+from ._impl.reporting import Reporter
 from ._impl.ticker import Ticker
 from .config import changed_sensors, emulator_for, NodeConfig
 from .lockstep import LockstepDriver, RELIABLE_COMMANDS
-
-DIAGNOSTICS_PERIOD_NS = NS_PER_S
 
 
 class HydroRigNode(Node):
@@ -67,11 +59,10 @@ class HydroRigNode(Node):
             raise param_binding.node_init_error(exc, node_name, kwargs) from None
         try:
             self.lock = threading.RLock()
-            #: Hook: None, or callable() -> (window, total) lockstep timeouts for /diagnostics.
-            self.lockstep_timeouts: Optional[Callable[[], Tuple[int, int]]] = None
             #: Called (in the tick thread) with the exception if the tick loop dies.
             self.on_fatal: Optional[Callable[[BaseException], None]] = None
             self._ticker = self._gc = self._lockstep = self._console = self._live_view = None
+            self._reporter: Optional[Reporter] = None
             self._live: Tuple[NodeConfig, Dict[str, object]] = (param_binding.declare(self), {})
             self._emu = None
             self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -87,10 +78,6 @@ class HydroRigNode(Node):
         cfg = self._live[0]
         self._emu, self._scenario_name = emulator_for(cfg)
         self._emu.warm_up()     # compile now: 'ready' means ticking, not JIT in tick 1
-        self._rmw = rclpy.get_rmw_implementation_identifier()
-        self._diag_last = (time.monotonic_ns(), 0)
-        self._status_last_ns = time.monotonic_ns()
-        self._rtf_achieved = math.nan
         self._gc = GcStats()
         self._gc.install()
         # Publishers; (config, publishers) is swapped as one tuple (see _on_set_parameters).
@@ -102,18 +89,14 @@ class HydroRigNode(Node):
             pubs = self._with_ground_truth(pubs)
         self._clock_pub = self._make_publisher(CLOCK_TOPIC) if cfg.sim_time else None
         self._live = (cfg, pubs)
-        self._fast_cdr = cdr_matches_rmw()
-        self._ticker = Ticker(self._emu, self.lock, lambda: self._live, self._clock_pub,
-                              self._fast_cdr, lambda: self.get_clock().now().nanoseconds,
-                              self.get_logger(), self.housekeeping, self._on_anchor,
-                              self.context.ok, self._apply_commands)
-        self._ticker.on_fatal = lambda exc: self.on_fatal and self.on_fatal(exc)
-        self._lockstep = LockstepDriver(self, self._ticker)
-        self.lockstep_timeouts = self._lockstep.timeouts if cfg.lockstep else None
-        # Commands: best effort (matches reliable and best-effort publishers); reliable in
-        # lockstep, so that no barrier message is dropped.
         self._inputs = command_inputs(self._emu, lambda: self._live[0].rig.p_prv_max,
                                       self.get_logger().warning)
+        self._ticker = Ticker(self, self._inputs)
+        self._reporter = Reporter(self, self._ticker, self._inputs, self._gc)
+        self._ticker.on_anchor = self._reporter.anchor
+        self._lockstep = LockstepDriver(self, self._ticker)
+        # Commands: best effort (matches reliable and best-effort publishers); reliable in
+        # lockstep, so that no barrier message is dropped.
         self._subs = [
             self.create_subscription(
                 Float64, cmd.topic, self._lockstep.wrap(cmd),
@@ -135,7 +118,7 @@ class HydroRigNode(Node):
         self.get_logger().info(
             f'rig emulator ready: {cfg.sample_rate_hz:g} Hz, {clock}, '
             f'scenario {self._scenario_name or "none"}, ground truth '
-            f'{"on" if cfg.publish_ground_truth else "off"}, rmw {self._rmw}')
+            f'{"on" if cfg.publish_ground_truth else "off"}, rmw {self._reporter.rmw}')
 
     def _teardown(self):
         """Undo ``_build`` (lifecycle cleanup): no emulator, no publishers, no ticker."""
@@ -170,6 +153,11 @@ class HydroRigNode(Node):
                            if spec.group == 'ground_truth' and spec.name not in pubs}}
 
     # ------------------------------------------------------------- accessors
+    @property
+    def live(self) -> Tuple[NodeConfig, Dict[str, object]]:
+        """Return (config, publishers by relative topic name), swapped as one tuple."""
+        return self._live
+
     @property
     def config(self) -> NodeConfig:
         """Return the current NodeConfig (swapped atomically on each accepted live change)."""
@@ -285,10 +273,6 @@ class HydroRigNode(Node):
         """Return the lockstep driver (barrier, step service, guard; see ros/lockstep.py)."""
         return self._lockstep
 
-    def _apply_commands(self) -> None:
-        for cmd in self._inputs.values():
-            cmd.apply()
-
     def publisher(self, topic: str):
         """Return the publisher of a relative topic name (as in topics.py), or None."""
         if topic == CLOCK_TOPIC:
@@ -383,60 +367,16 @@ class HydroRigNode(Node):
             console.close()
 
     # ---------------------------------------------------------- housekeeping
-    def _on_anchor(self, t0: int, k0: int) -> None:
-        self._diag_last = (t0, k0)
-        self._status_last_ns = t0
-
     def housekeeping(self, now_ns: int):
         """Publish /diagnostics and the status line when due (tick thread or lockstep)."""
         if self._console is not None:
             self._console.queue.kick()      # console jobs run in the slack after a tick
-        if now_ns - self._diag_last[0] >= DIAGNOSTICS_PERIOD_NS:
-            self.publish_diagnostics(now_ns)
-        period = self._live[0].status_period_ns
-        if period > 0 and now_ns - self._status_last_ns >= period:
-            # Fixed schedule (no drift); re-anchor after a stall or a period change.
-            self._status_last_ns += period
-            if now_ns - self._status_last_ns >= period:
-                self._status_last_ns = now_ns
-            self.get_logger().info(self.status_line())
+        self._reporter.housekeeping(now_ns)
 
-    def status_line(self) -> str:
-        """Return the one-line status (sim time, x, P_A, P_B, contact, real-time factor)."""
-        return D.status_line(self.last_sample, self.tick_count * self.period_ns / NS_PER_S,
-                             self._rtf_achieved)
-
-    def diagnostics_snapshot(self, now_ns: Optional[int] = None) -> D.DiagnosticsSnapshot:
+    def diagnostics_snapshot(self, now_ns: Optional[int] = None) -> DiagnosticsSnapshot:
         """Return the figures of the window since the last call (and start a new window)."""
-        now_ns = time.monotonic_ns() if now_ns is None else now_ns
-        cfg = self._live[0]
-        last_ns, last_k = self._diag_last
-        k = self.tick_count
-        self._diag_last = (now_ns, k)
-        ticks = k - last_k
-        if now_ns > last_ns:
-            self._rtf_achieved = ticks * cfg.period_ns / (now_ns - last_ns)
-        target = (0.0 if cfg.lockstep else   # lockstep: no speed target
-                  cfg.real_time_factor if cfg.publish_clock else 1.0)
-        timing = D.timing_figures(
-            self._ticker.lag, self._gc, self._rtf_achieved, target, ticks,
-            self._ticker.scheduling,
-            self.lockstep_timeouts() if self.lockstep_timeouts is not None else (None, None))
-        refused, clamped = map(sum, zip(*(cmd.take_window() for cmd in self._inputs.values())))
-        s = self.last_sample
-        contact = Contact(s.truth['contact']).name if s is not None else 'unknown'
-        extra = {'sim_time_s': f'{k * cfg.period_ns / NS_PER_S:.6f}', 'rmw': self._rmw,
-                 'publish_encoding': 'preserialized CDR' if self._fast_cdr else 'message objects'}
-        if self._live_view is not None:
-            extra['foxglove_live_view'] = self._live_view.status()
-        with self.lock:
-            return D.emulator_snapshot(
-                self._emu, self.get_fully_qualified_name(), contact,
-                'sim (/clock)' if cfg.sim_time else 'wall', diverged=self._ticker.diverged,
-                commands_refused_window=refused, commands_clamped_window=clamped,
-                timing=timing, extra=extra)
+        return self._reporter.snapshot(now_ns)
 
     def publish_diagnostics(self, now_ns: Optional[int] = None) -> None:
         """Publish one /diagnostics message for the window since the last one."""
-        array = D.build_array(self.diagnostics_snapshot(now_ns), self.stamp_ns(self.tick_count))
-        self._live[1][DIAGNOSTICS_TOPIC].publish(array)
+        self._reporter.publish(now_ns)

@@ -4,9 +4,9 @@ The node's tick machinery: compute, encode and publish tick k; the real-time thr
 ``Ticker`` owns the tick counter k (never reset), the stamps (``base + k*T``), the
 last sample, the model-divergence state and the tick thread that paces publication
 with ``pacing.run_loop``.  ``step(n)`` runs ticks synchronously instead (tests,
-lockstep; ``publish_initial`` publishes lockstep's sample 0 before them).  The node
-hands it ``live()`` -- the current (NodeConfig, publishers) pair, read once per tick,
-so every tick uses one consistent snapshot.
+lockstep; ``publish_initial`` publishes lockstep's sample 0 before them).  It reads the
+node's ``live`` -- the current (NodeConfig, publishers) pair -- once per tick, so every
+tick uses one consistent snapshot.
 """
 
 from __future__ import annotations
@@ -16,16 +16,16 @@ import os
 import sys
 import threading
 import time
-from typing import Any, Callable, Dict, Optional, Tuple
+from typing import Callable, Optional
 
 from hydro_rig_sim.errors import ModelDivergedError, one_line
+from hydro_rig_sim.interface.messages import (cdr_matches_rmw, clock_serialized,
+                                              fault_labels_message, stamp_from_ns,
+                                              tick_messages, tick_messages_serialized)
+from hydro_rig_sim.interface.topics import CLOCK_TOPIC, FAULTS_TOPIC
 from rosgraph_msgs.msg import Clock
 
-from ..config import NodeConfig
-from hydro_rig_sim.interface.messages import (clock_serialized, fault_labels_message, stamp_from_ns, tick_messages,
-                       tick_messages_serialized)
 from .pacing import LagStats, Pacer, run_loop, set_timer_slack_ns
-from hydro_rig_sim.interface.topics import FAULTS_TOPIC
 
 #: GIL switch interval while the tick thread runs (the default 5 ms would let an
 #: executor callback delay a tick by up to 5 ms).
@@ -35,25 +35,20 @@ SWITCH_INTERVAL_S = 1e-4
 class Ticker:
     """Ticks of one emulator, published through the node's publishers."""
 
-    def __init__(self, emu, lock: threading.RLock,
-                 live: Callable[[], Tuple[NodeConfig, Dict[str, Any]]], clock_pub,
-                 fast_cdr: bool, ros_now_ns: Callable[[], int], logger,
-                 housekeeping: Callable[[int], None], on_anchor: Callable[[int, int], None],
-                 ok: Callable[[], bool], before_tick: Callable[[], None] = lambda: None):
-        """Wire the ticker; ``ok()``: ROS context up; ``before_tick()``: apply commands."""
-        self.emu, self.lock, self._live = emu, lock, live
-        self._clock_pub, self._fast_cdr = clock_pub, fast_cdr
-        self._ros_now_ns, self._log = ros_now_ns, logger
-        self._housekeeping, self._on_anchor, self._ok = housekeeping, on_anchor, ok
-        self._before_tick = before_tick
-        cfg = live()[0]
+    def __init__(self, node, inputs):
+        """Tick ``node``'s emulator; each tick first applies the command ``inputs``."""
+        self._node, self.emu, self.lock = node, node.emulator, node.lock
+        self._inputs, self._log = inputs, node.get_logger()
+        self._clock_pub = node.publisher(CLOCK_TOPIC)
+        self.fast_cdr = cdr_matches_rmw()
         self.k = 0
-        self.stamp_base_ns = 0 if cfg.sim_time else ros_now_ns()
+        self.stamp_base_ns = 0 if node.config.sim_time else self._ros_now_ns()
         self.lag = LagStats()
         self.last_sample = None
         self.diverged: Optional[str] = None
         self.error: Optional[BaseException] = None
-        self.on_fatal: Optional[Callable[[BaseException], None]] = None
+        #: Called with (t0, k0) when the real-time loop anchors its deadlines at tick k0.
+        self.on_anchor: Callable[[int, int], None] = lambda t0, k0: None
         self.scheduling = 'normal'
         self.live_view = None     # a live_view.LiveView fed from publish(), or None
         self._stop = threading.Event()
@@ -66,14 +61,18 @@ class Ticker:
 
     def stamp_ns(self, k: int) -> int:
         """Return the stamp of tick k [ns]."""
-        return self.stamp_base_ns + k * self._live()[0].period_ns
+        return self.stamp_base_ns + k * self._node.config.period_ns
+
+    def _ros_now_ns(self) -> int:
+        return self._node.get_clock().now().nanoseconds
 
     # ---------------------------------------------------------------- one tick
     def compute(self, k: int):
         """Advance the emulator one period (tick k) and build its messages."""
         with self.lock:
             sample = None
-            self._before_tick()
+            for cmd in self._inputs.values():
+                cmd.apply()
             if self.diverged is None:
                 try:
                     sample = self.emu.tick()
@@ -85,11 +84,11 @@ class Ticker:
 
     def encode(self, k: int, sample):
         """Build tick k's messages for ``sample`` with the current snapshot."""
-        config, pubs = self._live()
+        config, pubs = self._node.live
         stamp = self.stamp_ns(k)
         if sample is None:
             messages = []
-        elif self._fast_cdr:
+        elif self.fast_cdr:
             messages = tick_messages_serialized(sample, stamp, config.ambient_pressure,
                                                 config.publish_ground_truth)
         else:
@@ -101,7 +100,7 @@ class Ticker:
             out.append((pubs[FAULTS_TOPIC], fault_labels_message(labels, stamp)))
         view, live = self.live_view, None
         if view is not None and view.wants(k):   # the live view's decimated ticks, as CDR
-            live = (view, messages if self._fast_cdr or sample is None else
+            live = (view, messages if self.fast_cdr or sample is None else
                     tick_messages_serialized(sample, stamp, config.ambient_pressure,
                                              config.publish_ground_truth))
         return k, stamp, sample, out, live
@@ -110,7 +109,7 @@ class Ticker:
         """Publish a built tick (/clock first); return its index."""
         k, stamp, sample, messages, live = pending
         if self._clock_pub is not None:
-            if self._fast_cdr:
+            if self.fast_cdr:
                 self._clock_pub.publish(clock_serialized(stamp))
             else:
                 self._clock_pub.publish(Clock(clock=stamp_from_ns(stamp)))
@@ -138,7 +137,7 @@ class Ticker:
             raise RuntimeError('step() while the real-time loop runs')
         for _ in range(n):
             self.publish(self.compute(self.k + 1))
-            self._housekeeping(time.monotonic_ns())
+            self._node.housekeeping(time.monotonic_ns())
 
     # ------------------------------------------------------------ the thread
     def start(self) -> None:
@@ -165,7 +164,7 @@ class Ticker:
 
     def _run(self):
         set_timer_slack_ns(1)
-        cfg = self._live()[0]
+        cfg = self._node.config
         rtf = cfg.real_time_factor if cfg.publish_clock else 1.0
         pacer = Pacer(cfg.period_ns, scale=rtf or 1.0, paced=rtf != 0.0)
         try:
@@ -179,17 +178,17 @@ class Ticker:
             if not cfg.publish_clock:
                 self.stamp_base_ns = self._ros_now_ns() - k0 * cfg.period_ns
                 pending = self.encode(k0 + 1, pending[2])
-            self._on_anchor(t0, k0)
+            self.on_anchor(t0, k0)
             if self._clock_pub is not None:   # sim time at start (0 on a fresh node)
                 self._clock_pub.publish(Clock(clock=stamp_from_ns(self.stamp_ns(k0))))
-            run_loop(pacer, pending, self.publish, self.compute, self._housekeeping,
+            run_loop(pacer, pending, self.publish, self.compute, self._node.housekeeping,
                      self._stop.is_set, self.lag)
         except BaseException as exc:  # noqa: B902 - the thread must not die silently
-            if self._ok() and not self._stop.is_set():
+            if self._node.context.ok() and not self._stop.is_set():
                 self.error = exc
                 self._log.error(f'tick thread stopped: {one_line(exc)}')
-                if self.on_fatal is not None:
-                    self.on_fatal(exc)
+                if self._node.on_fatal is not None:
+                    self._node.on_fatal(exc)
 
     def _set_realtime_priority(self, priority: int) -> None:
         """Use SCHED_FIFO for the tick thread only (Linux; needs CAP_SYS_NICE or rtprio)."""
