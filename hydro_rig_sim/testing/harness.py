@@ -28,8 +28,8 @@ from hydro_rig_sim.constants import SENSOR_NAMES
 from hydro_rig_sim.lockstep_barrier import check_wait_for
 from hydro_rig_sim.model.state import CSV_COLUMNS, SAMPLED
 from hydro_rig_sim.ros.config import spec
+from hydro_rig_sim.ros.node import HydroRigNode, NODE_NAME
 from hydro_rig_sim.testing.bag_capture import RunCapture
-from hydro_rig_sim.testing.rig_node import RigNodeAdapter
 import numpy as np
 from rclpy.executors import SingleThreadedExecutor, TimeoutException
 from rclpy.parameter import Parameter
@@ -98,6 +98,20 @@ def _as_parameter(name: str, value: Any) -> Parameter:
     return Parameter(name, value=value)
 
 
+def _unmatched(rig, user_node) -> List[str]:
+    """List ``user_node``'s topics of the ``rig`` node not matched yet (empty: discovered)."""
+    rig_subs = {s.topic_name for s in rig.subscriptions}
+    rig_pubs = {p.topic_name for p in rig.publishers}
+    missing = []
+    for pub in user_node.publishers:
+        if pub.topic_name in rig_subs and pub.get_subscription_count() == 0:
+            missing.append(f'publisher on {pub.topic_name} not matched')
+    for sub in user_node.subscriptions:
+        if sub.topic_name in rig_pubs and sub.get_publisher_count() == 0:
+            missing.append(f'subscription on {sub.topic_name} not matched')
+    return missing
+
+
 class RigHarness:
     """The rig node in lockstep, paused at t = 0, and an executor for the user's nodes."""
 
@@ -113,9 +127,10 @@ class RigHarness:
         self.timeout = float(timeout)
         overrides = rig_parameter_values(scenario, params, sensors, seed, sample_rate_hz,
                                          ground_truth, node_params)
-        self._rig = RigNodeAdapter(
-            context, namespace, [Parameter(n, value=v) for n, v in overrides.items()])
-        self.node = self._rig.node
+        self.node = HydroRigNode(
+            NODE_NAME, context=context, namespace=namespace, start_parameter_services=False,
+            parameter_overrides=[Parameter(n, value=v) for n, v in overrides.items()])
+        self._lockstep = self.node.lockstep     # the harness drives it: no tick thread
         self._capture = RunCapture(self.node)   # save_bag: the run as a rosbag2 bag
         self.executor = _make_executor(context, executor)
         self.executor.add_node(self.node)
@@ -145,16 +160,16 @@ class RigHarness:
         topics = check_wait_for(wait_for)
         self.executor.add_node(node)
         self._user_nodes.append(node)
-        self._rig.barrier.add(topics)
-        self.spin_until(lambda: not self._rig.unmatched(node),
+        self._lockstep.barrier.add(topics)
+        self.spin_until(lambda: not _unmatched(self.node, node),
                         lambda: f'discovery of node {node.get_name()!r}: '
-                        + '; '.join(self._rig.unmatched(node)))
+                        + '; '.join(_unmatched(self.node, node)))
 
     # ------------------------------------------------------------------- time
     @property
     def t(self) -> float:
         """Return the simulation time of the last published tick [s] (k*T, on across resets)."""
-        return self._rig.tick_count * self._rig.period_ns * 1e-9
+        return self.node.tick_count * self.node.period_ns * 1e-9
 
     def start(self) -> None:
         """
@@ -165,13 +180,14 @@ class RigHarness:
         window (ros/lockstep.py ``Discovery``; the wait may take ``timeout`` plus that
         window).  Sample 0 is the initial state at t = 0, stamp 0, and /clock 0.  Idempotent.
         """
-        if self._rig.started:
+        if self._lockstep.started:
             return
-        self.spin_until(self._rig.discovery_settled,
+        discovery = self._lockstep.discovery
+        self.spin_until(discovery.settled,
                         lambda: 'discovery before sample 0: '
-                        + ('; '.join(self._rig.discovery_pending()) or 'the graph to settle'),
-                        timeout=self.timeout + self._rig.settle_s)
-        self._rig.start()
+                        + ('; '.join(discovery.pending()) or 'the graph to settle'),
+                        timeout=self.timeout + discovery.settle_s)
+        self._lockstep.start()
 
     def step(self, n: int = 1) -> None:
         """
@@ -188,16 +204,16 @@ class RigHarness:
             self.start()
         for _ in range(int(n)):
             self._wait_barrier()
-            if self._rig.tick() is not None:
-                state, contact = self._rig.state
+            if self._lockstep.tick()[1] is not None:
+                state, contact = self._rig_state()
                 self._truth = state.truth(contact=contact)
-                stamp_ns = self.node.stamp_ns(self._rig.tick_count)   # on across reset
+                stamp_ns = self.node.stamp_ns(self.node.tick_count)   # on across reset
                 self._rows.append((stamp_ns,) + tuple(getattr(state, n) for n in SAMPLED))
         if n:
             self._wait_barrier()
 
     def _wait_barrier(self) -> None:
-        barrier = self._rig.barrier
+        barrier = self._lockstep.barrier
         if barrier.topics:
             self.spin_until(barrier.satisfied, lambda: self._barrier_text(barrier))
         else:
@@ -207,11 +223,11 @@ class RigHarness:
         """Advance by ``seconds`` of simulated time (rounded to whole ticks)."""
         if not (isinstance(seconds, (int, float)) and np.isfinite(seconds) and seconds >= 0):
             raise ValueError(f'run_for: seconds must be finite and >= 0 (got {seconds!r})')
-        self.step(int(round(seconds * 1e9 / self._rig.period_ns)))
+        self.step(int(round(seconds * 1e9 / self.node.period_ns)))
 
     def _barrier_text(self, barrier) -> str:
         missing = ', '.join(barrier.missing())
-        return (f'a message on {missing} since sample {self._rig.tick_count} '
+        return (f'a message on {missing} since sample {self.node.tick_count} '
                 f'(t={self.t:.6f} s) was published (lockstep barrier: the node given '
                 f'wait_for answers every sample with one message on each topic)')
 
@@ -267,11 +283,16 @@ class RigHarness:
                 raise exc
 
     # ------------------------------------------------------------------ state
+    def _rig_state(self):
+        """Return the rig's current state and contact mode."""
+        rig = self.node.emulator.rig
+        return rig.state, int(rig.contact)
+
     @property
     def truth(self) -> Dict[str, float]:
         """Return the latest ground truth: x, v, p_a, p_b, p_prv [Pa gauge], q_a, q_b, contact."""
         if self._truth is None:
-            state, contact = self._rig.state
+            state, contact = self._rig_state()
             return state.truth(contact=contact)
         return dict(self._truth)
 
@@ -293,11 +314,11 @@ class RigHarness:
         for name, value in (('prv', prv), ('bdcv', bdcv)):
             if value is not None:
                 self._capture.command(name, float(value))
-                self._rig.command(name, float(value))
+                self.node.apply_command(name, float(value))   # as the topic callback
 
     def reset(self) -> None:
         """Back to the initial state (as the ``reset`` service); trace and bag restart."""
-        self._rig.reset()
+        self.node.reset()
         self._capture.clear()
         self._rows = []
         self._truth = None
@@ -309,7 +330,7 @@ class RigHarness:
         Sensor fields as ``sensors__p_a__bias=1e3`` (``__`` stands for ``.``).  A refused
         value raises ValueError with the node's reason.
         """
-        known = set(self._rig.parameter_names())
+        known = set(self.node.list_parameters([], 0).names)
         params = []
         for key, value in values.items():
             name = key.replace('__', '.')
@@ -348,4 +369,4 @@ class RigHarness:
             self.executor.remove_node(node)
         self.executor.remove_node(self.node)
         self.executor.shutdown(timeout_sec=1.0)
-        self._rig.destroy()
+        self.node.destroy_node()
