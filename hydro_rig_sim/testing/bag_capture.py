@@ -101,14 +101,6 @@ class RunCapture:
         """Forget the messages captured so far (a reset starts a new run)."""
         self._messages.clear()   # the same list: the taps append to it
 
-    @property
-    def counts(self) -> Dict[str, int]:
-        """Return the messages captured per topic since start or clear."""
-        out: Dict[str, int] = {}
-        for topic, _, _, _ in self._messages:
-            out[topic] = out.get(topic, 0) + 1
-        return out
-
     # ------------------------------------------------------------------ save
     def _specs(self) -> List[TopicSpec]:
         specs = []
