@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import collections
 from contextlib import suppress
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, KW_ONLY
 import os
 from pathlib import Path
 import signal
@@ -74,30 +74,29 @@ def _short(topic: str, ns_prefix: str) -> str:
     return topic
 
 
+@dataclass(eq=False)
 class Recorder:
     """Record the rig's topics into a new rosbag2 v9 MCAP bag (subscribed at start-up)."""
 
-    def __init__(self, out_dir: Path | str, topics: Sequence[str] = (), *,
-                 duration: float | None = None,
-                 wait: float = 10.0,
-                 namespace: str | None = None,
-                 use_sim_time: bool = False,
-                 queue_depth: int = DEFAULT_QUEUE_DEPTH,
-                 progress: TextIO | None = sys.stderr,
-                 progress_period: float = 0.5,
-                 chunk_bytes: int = DEFAULT_CHUNK_BYTES,
-                 install_signal_handlers: bool = True) -> None:
-        self.out_dir = Path(out_dir)
-        self.requested = list(topics)
-        self.duration = duration
-        self.wait = float(wait)
-        self.namespace = namespace
-        self.use_sim_time = use_sim_time
-        self.queue_depth = int(queue_depth)
-        self.progress = progress
-        self.progress_period = progress_period
-        self.chunk_bytes = chunk_bytes
-        self.install_signal_handlers = install_signal_handlers
+    out_dir: Path | str
+    topics: Sequence[str] = ()
+    _: KW_ONLY
+    duration: float | None = None
+    wait: float = 10.0
+    namespace: str | None = None
+    use_sim_time: bool = False
+    queue_depth: int = DEFAULT_QUEUE_DEPTH
+    progress: TextIO | None = sys.stderr
+    progress_period: float = 0.5
+    chunk_bytes: int = DEFAULT_CHUNK_BYTES
+    install_signal_handlers: bool = True
+
+    def __post_init__(self) -> None:
+        """Take the folder as a Path, the topics as a list, wait and depth as numbers."""
+        self.out_dir = Path(self.out_dir)
+        self.topics = list(self.topics)
+        self.wait = float(self.wait)
+        self.queue_depth = int(self.queue_depth)
         self._stop_reason: str | None = None
         self._wake = threading.Event()
         self._first_clock_ns: int | None = None
@@ -177,7 +176,7 @@ class Recorder:
         queue: collections.deque = collections.deque()
         clock = node.get_clock()
         now_ns = (lambda: clock.now().nanoseconds) if self.use_sim_time else time.time_ns
-        plan = plan_topics(self.requested, self.namespace)
+        plan = plan_topics(self.topics, self.namespace)
         subs = [self._subscribe(node, t, queue.append, now_ns) for t in plan if t.known]
         recorded_names = [t.name for t in plan if t.known]
         clock_subs = []
