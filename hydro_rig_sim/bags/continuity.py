@@ -37,8 +37,8 @@ class TopicContinuity:
     missing: int = 0           # samples absent inside those gaps
     duplicates: int = 0        # steps of zero or negative length
     first_gaps: list = field(default_factory=list)   # (seconds after first stamp, samples missing)
-    _first: int | None = None
-    _last: int | None = None
+    first_ns: int | None = None    # first stamp [ns] (None for unstamped topics)
+    last_ns: int | None = None     # last stamp [ns] (None for unstamped topics)
 
     def add(self, stamp_ns: int | None, period_ns: int) -> None:
         """Account one message (stamp in ns, or None for an unstamped type)."""
@@ -46,10 +46,10 @@ class TopicContinuity:
         if stamp_ns is None:
             return
         self.stamped = True
-        if self._last is None:
-            self._first = stamp_ns
+        if self.last_ns is None:
+            self.first_ns = stamp_ns
         else:
-            step = stamp_ns - self._last
+            step = stamp_ns - self.last_ns
             if step <= 0:
                 self.duplicates += 1
             elif step > period_ns:
@@ -57,23 +57,13 @@ class TopicContinuity:
                 self.gaps += 1
                 self.missing += lost
                 if len(self.first_gaps) < 4:
-                    self.first_gaps.append(((self._last - self._first) / 1e9, lost))
-        self._last = stamp_ns
-
-    @property
-    def first_ns(self) -> int | None:
-        """First stamp [ns] (None for unstamped topics)."""
-        return self._first
-
-    @property
-    def last_ns(self) -> int | None:
-        """Last stamp [ns] (None for unstamped topics)."""
-        return self._last
+                    self.first_gaps.append(((self.last_ns - self.first_ns) / 1e9, lost))
+        self.last_ns = stamp_ns
 
     @property
     def span_ns(self) -> int:
         """Last stamp minus first stamp [ns] (0 for unstamped topics)."""
-        return 0 if self._first is None else self._last - self._first
+        return 0 if self.first_ns is None else self.last_ns - self.first_ns
 
 
 def sample_stamp_ns(msgtype: str, raw: bytes) -> int | None:
