@@ -143,10 +143,6 @@ class BagWriter:
             serialization_format='cdr', offered_qos_profiles=list(spec.offered_qos))
         self.counts[spec.name] = 0
 
-    @property
-    def topics(self) -> list[str]:
-        return list(self._conns)
-
     def write(self, topic: str, timestamp_ns: int, data: bytes) -> None:
         self.write_conn(self._conns[topic], topic, int(timestamp_ns), data)
 
