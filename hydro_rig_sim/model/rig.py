@@ -80,7 +80,6 @@ class Rig:
     def reset(self, initial: RigState | None = None) -> None:
         state = initial if initial is not None else default_initial_state(self._params)
         check_state(state, self._params)
-        self._initial = state
         self._y = np.array(state, dtype=np.float64)
         self._contact = int(initial_contact(self._y, self._coeffs))
         self.t = 0.0
