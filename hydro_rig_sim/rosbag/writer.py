@@ -126,10 +126,6 @@ class BagWriter:
             self.add_topic(spec)
         self._pending_topics = []
 
-    @property
-    def storage_path(self) -> Path:
-        return self.path / storage_file_name(self.path)
-
     def add_topic(self, spec: TopicSpec) -> None:
         if spec.name in self._conns:
             raise BagError(f'topic {spec.name} added twice')
@@ -165,8 +161,9 @@ class BagWriter:
     @property
     def bytes_written(self) -> int:
         written = self._writer.bytes_written()
-        if written is None:
-            return self.storage_path.stat().st_size if self.storage_path.exists() else 0
+        if written is None:      # not open (yet, or any more): the file as it is on disk
+            storage = self.path / storage_file_name(self.path)
+            return storage.stat().st_size if storage.exists() else 0
         return written
 
     def close(self) -> None:
