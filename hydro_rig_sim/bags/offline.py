@@ -129,12 +129,9 @@ def write_offline_bag(out_dir: Path | str,
     with _no_partial_output(out_dir), BagWriter(out_dir, specs, custom_data=meta) as bag:
         conns = {rel: (name, bag.connection(name)) for rel, name in rel_to_abs.items()}
         msgtypes = {t.name: t.type for t in topics}
-        clock_conn = conns.get(CLOCK_TOPIC)
-        diag_conn = conns.get(DIAGNOSTICS_TOPIC)
-        faults_conn = conns.get(FAULTS_TOPIC)
         if use_batch:
             _write_batch(bag, emu, n_ticks, conns, ambient_pressure, ground_truth,
-                         clock_conn is not None)
+                         CLOCK_TOPIC in conns)
             if progress is not None:
                 progress(n_ticks, n_ticks)
         else:
@@ -143,24 +140,25 @@ def write_offline_bag(out_dir: Path | str,
             first = emu.index
             next_diag_ns = [NS_PER_S]  # like the node: the first status after 1 s
 
+            def put(rel, stamp, data):
+                name, conn = conns[rel]
+                write(conn, name, stamp, data)
+
+            def put_message(rel, stamp, msg):    # rclpy's CDR with the padding zeroed
+                put(rel, stamp, canonical_cdr(msgtypes[rel], serialize_message(msg)))
+
             def write_tick(emu, s):
                 stamp = int(s.stamp_ns)
-                if clock_conn is not None:
-                    write(clock_conn[1], clock_conn[0], stamp, clock_serialized(stamp))
+                if CLOCK_TOPIC in conns:
+                    put(CLOCK_TOPIC, stamp, clock_serialized(stamp))
                 # The very bytes the live node publishes (zero padding, so reproducible).
                 for rel, data in tick_messages_serialized(s, stamp, ambient_pressure,
                                                           ground_truth):
-                    name, conn = conns[rel]
-                    write(conn, name, stamp, data)
-                if faults_conn is not None and s.fault_labels is not None:
-                    write(faults_conn[1], faults_conn[0], stamp,
-                          canonical_cdr(msgtypes[FAULTS_TOPIC],
-                                        serialize_message(fault_labels_message(s.fault_labels,
-                                                                               stamp))))
-                if diag_conn is not None and diag_fn is not None and stamp >= next_diag_ns[0]:
-                    write(diag_conn[1], diag_conn[0], stamp,
-                          canonical_cdr(msgtypes[DIAGNOSTICS_TOPIC],
-                                        serialize_message(diag_fn(emu, s, stamp))))
+                    put(rel, stamp, data)
+                if FAULTS_TOPIC in conns and s.fault_labels is not None:
+                    put_message(FAULTS_TOPIC, stamp, fault_labels_message(s.fault_labels, stamp))
+                if diag_fn is not None and stamp >= next_diag_ns[0]:
+                    put_message(DIAGNOSTICS_TOPIC, stamp, diag_fn(emu, s, stamp))
                     next_diag_ns[0] += NS_PER_S
                 k = emu.index - first
                 if progress is not None and k % step == 0:
