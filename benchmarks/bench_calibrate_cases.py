@@ -110,6 +110,15 @@ def main_cases() -> None:
         table_print(('lab preset data (air, dynamic PRV), default model',
                      run(bag('lab', 'lab', duration=1.3, seed=3, parameters=lab_changes),
                          lab_changes, 'E_max', '--window', '1.0:1.299')))
+        damped = {**lab_changes, 'prv_damping': 1.5 * lab.prv_damping}
+        with_prv_command(bag('damp', 'lab', duration=1.3, seed=5, parameters=damped),
+                         tmp / 'damp_cmd', 1.0e6)
+        for window in ('1.0:1.299', '0.0:0.5'):
+            table_print((f'lab preset, prv_damping x1.5, --supply command, --params lab.yaml, '
+                         f'window {window} s',
+                         run(tmp / 'damp_cmd', {'prv_damping': damped['prv_damping']},
+                             'prv_damping', '--supply', 'command', '--window', window,
+                             '--params', str(ROOT / 'config' / 'lab.yaml'))))
         for seed in (0, 1):
             table_print((f'tested case, sensor noise x5, seed {seed}',
                          run(bag(f'n{seed}', seed=seed, parameters=TESTED,
