@@ -1,6 +1,8 @@
 """Datasets under faults: signals, a lost Dask scheduler or worker, two runs, no scheduler."""
 
+import contextlib
 import csv
+import gc
 import json
 import os
 from pathlib import Path
@@ -10,7 +12,7 @@ import subprocess
 import sys
 import threading
 
-from hydro_rig_sim.bags.dataset import run_dataset
+from hydro_rig_sim.bags.dataset import DatasetInterrupted, run_dataset
 from hydro_rig_sim.errors import BagError
 import psutil
 import pytest
@@ -118,6 +120,43 @@ def test_signal_stops_the_run_writes_a_true_index_and_leaves_no_process(
                              capture_output=True, text=True, timeout=TIMEOUT * 2)
     assert resumed.returncode == 0, resumed.stderr
     assert all(r['status'] == 'ok' for r in assert_consistent(out, 60))
+
+
+def test_sigterm_while_a_worker_is_spawned_waits_for_the_spawn(tmp_path, monkeypatch, capfd):
+    """
+    SIGTERM between starting a pool worker and handing it its start-up data: no traceback.
+
+    The signal is sent at that moment of the first spawn (after multiprocessing's
+    spawnv_passfds). Raised there, it left that worker to die on "EOFError: Ran out of input"
+    with a traceback on the shared stderr (seen on a fresh-clone CI run).
+    """
+    import multiprocessing.util
+
+    real, spawned = multiprocessing.util.spawnv_passfds, []
+
+    def spawn_then_sigterm(path, args, passfds):
+        pid = real(path, args, passfds)
+        if not spawned and any(b'spawn_main' in os.fsencode(a) for a in args):  # not the tracker
+            spawned.append(pid)
+            os.kill(os.getpid(), signal.SIGTERM)
+        return pid
+
+    monkeypatch.setattr(multiprocessing.util, 'spawnv_passfds', spawn_then_sigterm)
+    out = tmp_path / 'ds'
+    try:
+        run_dataset(out, ['paper'], None, list(range(8)), duration=0.05, jobs=2,
+                    progress=False)
+    except DatasetInterrupted as err:
+        signum = err.signum
+    else:
+        pytest.fail('the run was not interrupted')
+    assert signum == signal.SIGTERM and spawned
+    gc.collect()          # an interrupted spawn's pipe to its worker closes with its Popen
+    with contextlib.suppress(psutil.NoSuchProcess):
+        psutil.Process(spawned[0]).wait(60)             # the worker that was being spawned
+    assert 'Traceback' not in capfd.readouterr().err
+    if out.exists():
+        assert_consistent(out, 8)
 
 
 # --------------------------------------------------------------------------------------------

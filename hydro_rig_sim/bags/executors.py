@@ -37,6 +37,8 @@ from typing import Callable, Sequence
 from hydro_rig_sim.errors import BagError, one_line
 
 _SIGNALS = (signal.SIGINT, signal.SIGTERM)
+#: Whether worker processes are being spawned, and a signal that arrived meanwhile (_spawning).
+_SPAWNING = {'active': False, 'signal': None}
 #: dask config from the environment: the LocalCluster workers log nothing below CRITICAL.
 _WORKER_LOG_VAR = 'DASK_LOGGING__DISTRIBUTED'
 
@@ -60,6 +62,9 @@ def stop_on_signals():
     def handler(signum, frame):
         for sig in _SIGNALS:
             signal.signal(sig, signal.SIG_IGN)
+        if _SPAWNING['active']:
+            _SPAWNING['signal'] = signum      # raised when the spawns are done (_spawning)
+            return
         raise Interrupted(signum)
 
     previous = {sig: signal.signal(sig, handler) for sig in _SIGNALS}
@@ -71,22 +76,30 @@ def stop_on_signals():
 
 
 @contextmanager
-def _sigint_ignored():
+def _spawning():
     """
-    Ignore SIGINT in this process while worker processes are spawned (main thread only).
+    Spawn worker processes inside: SIGINT ignored, SIGTERM deferred (main thread only).
 
-    They inherit the disposition across exec, so a Ctrl-C to the process group during their
-    start-up prints no KeyboardInterrupt of theirs; this process decides. A SIGINT to this
-    process in the moments of the spawns is lost; SIGTERM is never ignored.
+    The workers inherit the ignored SIGINT across exec, so a Ctrl-C to the process group
+    during their start-up prints no KeyboardInterrupt of theirs; this process decides. A SIGINT
+    to this process in the moments of the spawns is lost. A SIGTERM there (stop_on_signals)
+    raises Interrupted when the block ends: raised inside a spawn, between starting a worker
+    and writing its preparation data to it, it left the worker to die on "EOFError: Ran out of
+    input" with a traceback on the shared stderr.
     """
     if threading.current_thread() is not threading.main_thread():
         yield
         return
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _SPAWNING.update(active=True, signal=None)
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, previous)
+        _SPAWNING['active'] = False
+        if _SPAWNING['signal'] is None:    # else both stay ignored, as stop_on_signals does
+            signal.signal(signal.SIGINT, previous)
+    if _SPAWNING['signal'] is not None:
+        raise Interrupted(_SPAWNING['signal'])
 
 
 def _worker_init() -> None:
@@ -159,7 +172,7 @@ class CaseExecutor:
                 saved = os.environ.get(_WORKER_LOG_VAR)
                 os.environ[_WORKER_LOG_VAR] = 'critical'
                 try:
-                    with _sigint_ignored():     # the workers inherit it: no Ctrl-C tracebacks
+                    with _spawning():
                         self._cluster = LocalCluster(n_workers=self.jobs, threads_per_worker=1,
                                                      processes=True, host='127.0.0.1',
                                                      dashboard_address=None)
@@ -176,6 +189,9 @@ class CaseExecutor:
             self.__exit__()
             raise BagError(f'--scheduler {self.scheduler}: cannot connect ({_one_line(err)})'
                            ) from None
+        except BaseException:       # Interrupted: the with-statement will not call __exit__
+            self.__exit__()
+            raise
         return self
 
     def __exit__(self, *exc):
@@ -209,7 +225,7 @@ class CaseExecutor:
         before = set(multiprocessing.active_children())
         pool = None
         try:
-            with _sigint_ignored():
+            with _spawning():
                 pool = ProcessPoolExecutor(max_workers=min(self.jobs, len(cases)),
                                            mp_context=ctx, initializer=_worker_init)
                 futures = {pool.submit(fn, case, out): case for case in cases}   # spawns
