@@ -97,6 +97,8 @@ class Problem:
         self.initial_sigma = None if self.supply is not None else np.array(
             [difference_noise(recording.signals[s]) if s in recording.signals else 0.0
              for s in INITIAL_SIGNALS])
+        self.noisy = self.noisy_input or self.initial_sigma is not None   # input_noise draws
+        self.supply_draw = 0.0           # input_noise's draw added to the supply
         # The nuisance unknowns after the parameters: the piston position at k0 (a window
         # after the start), the supply level over the window (prescribed, noisy supply).
         self.nuisance = [u for u, use in (('piston', k0 > recording.start),
@@ -120,15 +122,16 @@ class Problem:
         if self.initial_sigma is not None:
             rep.initial_offset = self.initial_sigma * rng.standard_normal(len(INITIAL_SIGNALS))
             return None
-        change = rep.smoother(rep.supply_noise * rng.standard_normal(len(self.supply)))
-        rep.set_supply(self.supply + change)
-        return change
+        self.supply_draw = rep.smoother(rep.supply_noise * rng.standard_normal(len(self.supply)))
+        rep.set_supply(self.supply + self.supply_draw)
+        return self.supply_draw
 
     def input_restore(self) -> None:
         """Undo input_noise."""
         rep = self.replayer
         rep.initial_offset = np.zeros(len(INITIAL_SIGNALS))
         if self.supply is not None:
+            self.supply_draw = 0.0
             rep.set_supply(self.supply)
 
     def input_spread(self) -> tuple[float, np.ndarray]:
@@ -139,13 +142,12 @@ class Problem:
         supply's mean over the window.
         """
         rep, sigmas, x_ref, xs, levels = self.replayer, [], 0.0, [], []
-        noisy = self.noisy_input or self.initial_sigma is not None
         if 'piston' in self.nuisance:
             x_ref = rep.simulate(self.base, self.k0)['x'][self.k0]
         window = slice(self.k0 - rep.start, self.k1 + 1 - rep.start)
         rng = np.random.default_rng(NOISE_SEED)
         try:
-            for _ in range(NOISE_DRAWS if noisy and self.nuisance else 0):
+            for _ in range(NOISE_DRAWS if self.noisy and self.nuisance else 0):
                 change = self.input_noise(rng)
                 if change is not None:
                     levels.append(np.mean(change[window]))
@@ -177,7 +179,8 @@ class Problem:
                                              self.scale[len(self.names):]))
         shift = (self.k0, self.x_ref + extra['piston']) if 'piston' in extra else (-1, 0.0)
         if self.supply is not None:
-            rep.set_supply(self.supply + extra.get('level', 0.0) * rep.smoother.weight)
+            rep.set_supply(self.supply + self.supply_draw
+                           + extra.get('level', 0.0) * rep.smoother.weight)
         sim = rep.simulate(self.params(theta), stop, shift, self.k0)
         moved = {'piston': shift[1] - sim['x'][self.k0], 'level': extra.get('level')}
         prior = np.array([moved[u] for u in self.nuisance]) / self.prior_sigma
@@ -223,18 +226,16 @@ class Problem:
         runs).
         """
         rng, out = np.random.default_rng(NOISE_SEED), []
-        saved, supply = {s: d.copy() for s, d in self.data.items()}, self.supply
+        saved = {s: d.copy() for s, d in self.data.items()}
         try:
             for _ in range(NOISE_DRAWS):
                 for s in self.signals:
                     self.data[s] = saved[s] + self.noise[s] * rng.standard_normal(len(saved[s]))
-                if self.noisy_input or self.initial_sigma is not None:
-                    self.supply = supply
-                    change = self.input_noise(rng)
-                    self.supply = supply if change is None else supply + change
+                if self.noisy:
+                    self.input_noise(rng)
                 out.append(self.solve(theta, self.k1, 1e-6, REFIT_EVALUATIONS).x)
         finally:
-            self.data, self.supply = saved, supply
+            self.data = saved
             self.input_restore()
         return np.array(out)
 
