@@ -26,11 +26,11 @@ import sys
 import tempfile
 import time
 
+from bench_record_lockstep import messages_on_disk
 from hydro_rig_sim.calibration.fit import fit
 from hydro_rig_sim.calibration.recording import load_recording
 from hydro_rig_sim.calibration.verdict import verdict
 from hydro_rig_sim.model import RigParameters
-from hydro_rig_sim.rosbag.recovery import read_mcap_messages
 import numpy as np
 
 DEFAULTS = RigParameters.defaults()
@@ -102,19 +102,12 @@ def control_lockstep(bag: Path, samples: int = LOCKSTEP_SAMPLES, timeout: float 
 
         node.create_subscription(FluidPressure, 'sensors/p_a', on_sample, 1000)
         deadline = time.monotonic() + timeout
-        while answered[0] < samples or _on_disk(bag, '/sensors/q_b') <= samples:
+        while answered[0] < samples or messages_on_disk(bag, '/sensors/q_b') <= samples:
             if time.monotonic() > deadline:
                 raise SystemExit(f'lockstep: {answered[0]} of {samples} samples answered in time')
             executor.spin_once(timeout_sec=0.05)
     finally:
         rclpy.shutdown(context=context)
-
-
-def _on_disk(bag: Path, topic: str) -> int:
-    storage = bag / f'{bag.name}_0.mcap'
-    if not storage.exists():
-        return 0
-    return sum(1 for _s, channel, _m in read_mcap_messages(storage) if channel.topic == topic)
 
 
 def main() -> None:

@@ -57,7 +57,8 @@ def _wait(cond, what, poll):
         poll()
 
 
-def _on_disk(bag: Path, topic: str) -> int:
+def messages_on_disk(bag: Path, topic: str) -> int:
+    """Count the messages of ``topic`` in the bag's MCAP file so far (0 before it exists)."""
     storage = bag / f'{bag.name}_0.mcap'
     if not storage.exists():
         return 0
@@ -85,7 +86,7 @@ def run(tmp: Path, samples: int, sim_time: bool) -> None:
             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
         _wait(lambda: controller.answered >= samples, 'the controller',
               lambda: executor.spin_once(0.05))
-        _wait(lambda: _on_disk(bag, '/sensors/q_b') > samples, 'sample N in the bag',
+        _wait(lambda: messages_on_disk(bag, '/sensors/q_b') > samples, 'sample N in the bag',
               lambda: time.sleep(0.5))
     finally:
         for proc in procs:
