@@ -4,7 +4,8 @@ The Foxglove console client and rig of the console tests (test_console*.py).
 ``ConsoleClient`` speaks ``foxglove.sdk.v1`` with ``websockets`` (test_live_view's
 FoxgloveClient plus client publish, parameters, services and playback control, each frame
 built here from the protocol's layout); ``Rig`` is one node with a console on a free port,
-its own rclpy Context and a SingleThreadedExecutor spun by the waits.
+its own rclpy Context and a SingleThreadedExecutor spun by the waits (test_live_view_node's
+Rig adds a probe node to it).
 """
 
 import asyncio
@@ -13,6 +14,7 @@ import socket
 import struct
 
 from hydro_rig_sim.ros.node import HydroRigNode
+from processes import free_port
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from test_live_view import FoxgloveClient
@@ -96,13 +98,6 @@ class ConsoleClient(FoxgloveClient):
             if msg.get('id') == request_id:
                 return {p['name']: p.get('value') for p in msg['parameters']}
         return None
-
-
-def free_port():
-    """Return a TCP port free on 127.0.0.1 right now."""
-    with socket.socket() as s:
-        s.bind(('127.0.0.1', 0))
-        return s.getsockname()[1]
 
 
 def listening(port):

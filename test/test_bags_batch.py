@@ -103,6 +103,23 @@ def _js_hash(data, h=7):
     return h
 
 
+def read_with_mcap_js(path):
+    """
+    Read an MCAP file with @mcap/core (the Foxglove app's reader): test/js/read_mcap.js.
+
+    Return its JSON: per reader ('indexed', 'stream') and topic the count, first and last log
+    time and the _js_hash of the message bytes; 'done' and the summary's 'statistics'.
+    """
+    node = shutil.which('node')
+    assert node, 'node (Node.js) is needed for the @mcap/core check'
+    assert NODE_MODULES.is_dir(), f'{NODE_MODULES} missing: run make venv (npm ci)'
+    env = dict(os.environ, NODE_PATH=str(NODE_MODULES))
+    proc = subprocess.run([node, str(ROOT / 'test' / 'js' / 'read_mcap.js'), str(path)],
+                          capture_output=True, text=True, timeout=120, env=env)
+    assert proc.returncode == 0, proc.stderr
+    return json.loads(proc.stdout)
+
+
 def _python_mcap_summary(path):
     out = {}
     with open(path, 'rb') as f:
@@ -128,16 +145,8 @@ def test_mcap_library_reads_batch_bag(paper):
 
 def test_foxglove_mcap_core_reads_batch_bag(paper):
     """@mcap/core's indexed and streaming readers agree with the mcap library, CRCs checked."""
-    node = shutil.which('node')
-    assert node, 'node (Node.js) is needed for the @mcap/core check'
-    assert NODE_MODULES.is_dir(), f'{NODE_MODULES} missing: run make venv (npm ci)'
     batch, res = paper['batch']
-    env = dict(os.environ, NODE_PATH=str(NODE_MODULES))
-    proc = subprocess.run([node, str(ROOT / 'test' / 'js' / 'read_mcap.js'),
-                           str(batch / 'case_0.mcap')], capture_output=True, text=True,
-                          timeout=120, env=env)
-    assert proc.returncode == 0, proc.stderr
-    js = json.loads(proc.stdout)
+    js = read_with_mcap_js(batch / 'case_0.mcap')
     py, _stats = _python_mcap_summary(batch / 'case_0.mcap')
     assert js['done'] and js['statistics']['messageCount'] == str(res.messages)
     for reader in ('indexed', 'stream'):

@@ -5,22 +5,20 @@ import csv
 import gc
 import json
 import os
-from pathlib import Path
 import signal
-import socket
 import subprocess
 import sys
 import threading
 
 from hydro_rig_sim.bags.dataset import DatasetInterrupted, run_dataset
 from hydro_rig_sim.errors import BagError
+from processes import free_port, start_dask, stop_dask
 import psutil
 import pytest
 from rosbags.rosbag2 import Reader
 from waiting import wait_until
 import yaml
 
-BIN = Path(sys.executable).parent
 #: Hang detection only (a loaded two-core machine): the figures are in bench_dataset.py.
 TIMEOUT = 300.0
 
@@ -199,12 +197,6 @@ def test_a_held_lock_refuses_the_run_and_it_touches_nothing(tmp_path):
     assert_consistent(out, 1)
 
 
-def _free_port():
-    with socket.socket() as s:
-        s.bind(('127.0.0.1', 0))
-        return s.getsockname()[1]
-
-
 def test_unreachable_scheduler_creates_nothing(tmp_path):
     import dask
     import distributed  # noqa: F401 - loads its config, which dask.config.set must not replace
@@ -213,7 +205,7 @@ def test_unreachable_scheduler_creates_nothing(tmp_path):
     with dask.config.set({'distributed.comm.timeouts.connect': '1s'}):
         with pytest.raises(BagError, match='--scheduler .* cannot connect'):
             run_dataset(out, ['paper'], None, [0, 1], duration=0.01, progress=False,
-                        scheduler=f'tcp://127.0.0.1:{_free_port()}')
+                        scheduler=f'tcp://127.0.0.1:{free_port()}')
     assert not out.exists()
     run_dataset(out, ['paper'], None, [0, 1], duration=0.01, jobs=1, progress=False)
     assert_consistent(out, 2)
@@ -223,36 +215,10 @@ def test_unreachable_scheduler_creates_nothing(tmp_path):
 # Dask: the scheduler or a worker dies (item 9)
 # --------------------------------------------------------------------------------------------
 
-def _start_dask(logs, workers=1):
-    port = _free_port()
-    address = f'tcp://127.0.0.1:{port}'
-    procs = [subprocess.Popen([str(BIN / 'dask'), 'scheduler', '--host', '127.0.0.1',
-                               '--port', str(port), '--no-dashboard'],
-                              stdout=open(logs / 'scheduler.log', 'w'),
-                              stderr=subprocess.STDOUT)]
-    procs.append(subprocess.Popen([str(BIN / 'dask'), 'worker', address, '--host', '127.0.0.1',
-                                   '--nworkers', str(workers), '--nthreads', '1',
-                                   '--no-dashboard'],
-                                  stdout=open(logs / 'worker.log', 'w'),
-                                  stderr=subprocess.STDOUT))
-    return address, procs
-
-
-def _stop(procs):
-    for p in procs[::-1]:
-        if p.poll() is None:
-            p.terminate()
-    for p in procs:
-        try:
-            p.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            p.kill()
-
-
 def test_killed_scheduler_marks_only_unfinished_cases_failed_and_resume_runs_them(tmp_path):
     from distributed import Client
 
-    address, procs = _start_dask(tmp_path)
+    address, procs = start_dask(tmp_path)
     out = tmp_path / 'ds'
     try:
         with Client(address, timeout=60) as client:
@@ -265,7 +231,7 @@ def test_killed_scheduler_marks_only_unfinished_cases_failed_and_resume_runs_the
         procs[0].kill()                                   # the scheduler dies mid-run
         _, stderr = run.communicate(timeout=TIMEOUT)
     finally:
-        _stop(procs)
+        stop_dask(procs)
     assert run.returncode == 2, stderr
     assert 'Traceback' not in stderr
     lines = [ln for ln in stderr.replace('\r', '\n').splitlines() if ln.startswith('hydro_rig')]

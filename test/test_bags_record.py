@@ -20,6 +20,7 @@ from hydro_rig_sim.interface.topics import TOPICS
 from hydro_rig_sim.rosbag.recovery import read_mcap_messages, recover_bag
 from hydro_rig_sim.rosbag.writer import canonical_cdr
 from mcap.reader import make_reader
+from processes import stop
 import pytest
 import rclpy
 from rclpy.context import Context
@@ -57,12 +58,7 @@ def node(tmp_path_factory):
         assert proc.poll() is None, log.read_text()
         yield proc
     finally:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+        stop(proc, signal.SIGINT, timeout=10)
 
 
 def _read(path):
@@ -214,14 +210,16 @@ def _size(path: Path) -> int:
     return path.stat().st_size if path.exists() else 0
 
 
-@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
-def test_signal_finishes_the_bag(node, tmp_path, sig):
-    out = tmp_path / 'sig'
-    proc = subprocess.Popen(_record_cmd(out), stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+def _record_until_signal(out, sig, started, what, *extra):
+    """
+    Run ``hydro_rig record`` until ``started()``, then send ``sig``: it must end cleanly.
+
+    Return its (stdout, stderr); the exit code 0 and 'stopped by signal' are checked here.
+    """
+    proc = subprocess.Popen(_record_cmd(out, *extra), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
     try:
-        # the first chunk reaches the file after about one second of recording
-        wait_for(lambda: _size(_storage(out)) > 50_000 or proc.poll() is not None, 60,
-                 'the recorder to write its first chunk')
+        wait_for(lambda: started() or proc.poll() is not None, 60, what)
         assert proc.poll() is None, proc.communicate()
         proc.send_signal(sig)
         stdout, stderr = proc.communicate(timeout=30)
@@ -231,6 +229,15 @@ def test_signal_finishes_the_bag(node, tmp_path, sig):
             proc.wait()
     assert proc.returncode == 0, stderr.decode()
     assert b'stopped by signal' in stdout
+    return stdout, stderr
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
+def test_signal_finishes_the_bag(node, tmp_path, sig):
+    out = tmp_path / 'sig'
+    # the first chunk reaches the file after about one second of recording
+    _, stderr = _record_until_signal(out, sig, lambda: _size(_storage(out)) > 50_000,
+                                     'the recorder to write its first chunk')
     assert b'recorded' in stderr                      # final progress line
     info = yaml.safe_load((out / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
     msgs, _ = _read(out)
@@ -357,18 +364,9 @@ def test_signal_before_the_rig_exists_finishes_an_empty_bag(tmp_path, sig):
     out = tmp_path / 'empty'
     # a table topic in a namespace without a rig (/clock and /diagnostics are global: another
     # test's node may publish them)
-    proc = subprocess.Popen(_record_cmd(out, '--namespace', '/no_rig_here', '--use-sim-time',
-                                        'sensors/p_a', 'prv/command'),
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    try:
-        wait_for(lambda: out.exists() or proc.poll() is not None, 60, 'the recorder to start')
-        proc.send_signal(sig)
-        stdout, stderr = proc.communicate(timeout=30)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-    assert proc.returncode == 0, stderr.decode()
-    assert b'0 messages' in stdout and b'stopped by signal' in stdout
+    stdout, _ = _record_until_signal(out, sig, out.exists, 'the recorder to start',
+                                     '--namespace', '/no_rig_here', '--use-sim-time',
+                                     'sensors/p_a', 'prv/command')
+    assert b'0 messages' in stdout
     with Reader(out) as reader:
         assert reader.message_count == 0

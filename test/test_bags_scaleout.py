@@ -1,9 +1,6 @@
 """Datasets on Dask (a scheduler and a worker started here on loopback), resume, Parquet."""
 
 import csv
-import os
-from pathlib import Path
-import socket
 import subprocess
 import sys
 
@@ -11,17 +8,10 @@ from hydro_rig_sim.bags.dataset import run_dataset
 from hydro_rig_sim.emulator import make_emulator
 from hydro_rig_sim.errors import BagError
 import numpy as np
+from processes import start_dask, stop_dask
 import pyarrow.parquet as pq
 import pytest
 from rosbags.rosbag2 import Reader
-
-BIN = Path(sys.executable).parent
-
-
-def _free_port():
-    with socket.socket() as s:
-        s.bind(('127.0.0.1', 0))
-        return s.getsockname()[1]
 
 
 def _index(out):
@@ -34,32 +24,13 @@ def dask_cluster(tmp_path_factory):
     """`dask scheduler` + one `dask worker` as subprocesses, loopback only."""
     from distributed import Client
 
-    port = _free_port()
-    address = f'tcp://127.0.0.1:{port}'
-    logs = tmp_path_factory.mktemp('dask')
-    env = dict(os.environ, PYTHONUNBUFFERED='1')
-    procs = [subprocess.Popen([str(BIN / 'dask'), 'scheduler', '--host', '127.0.0.1',
-                               '--port', str(port), '--no-dashboard',
-                               '--dashboard-address', '127.0.0.1:0'],
-                              stdout=open(logs / 'scheduler.log', 'w'), stderr=subprocess.STDOUT,
-                              env=env)]
-    procs.append(subprocess.Popen([str(BIN / 'dask'), 'worker', address, '--host', '127.0.0.1',
-                                   '--nworkers', '1', '--nthreads', '1', '--no-dashboard',
-                                   '--dashboard-address', '127.0.0.1:0'],
-                                  stdout=open(logs / 'worker.log', 'w'),
-                                  stderr=subprocess.STDOUT, env=env))
+    address, procs = start_dask(tmp_path_factory.mktemp('dask'))
     try:
         with Client(address, timeout=60) as client:
             client.wait_for_workers(1, timeout=120)
         yield address
     finally:
-        for p in procs[::-1]:
-            p.terminate()
-        for p in procs:
-            try:
-                p.wait(timeout=30)
-            except subprocess.TimeoutExpired:
-                p.kill()
+        stop_dask(procs)
 
 
 def test_sweep_through_a_dask_scheduler_and_resume(dask_cluster, tmp_path):

@@ -12,11 +12,12 @@ import asyncio
 import json
 import struct
 
-from console_rig import free_port, listening, NS, PAUSE, PLAY, Rig
+from console_rig import listening, NS, PAUSE, PLAY, Rig
 from hydro_rig_sim.constants import ATMOSPHERIC_PRESSURE
 from hydro_rig_sim.errors import ParameterError
 from hydro_rig_sim.ros.lifecycle import HydroRigLifecycleNode
 from hydro_rig_sim.ros.node import HydroRigNode
+from processes import free_port
 import pytest
 import rclpy
 import rclpy.executors

@@ -17,10 +17,14 @@ ROOT = Path(__file__).resolve().parents[1]
 CHECKED = ('hydro_rig_sim', 'test', 'benchmarks', 'examples', 'setup.py')
 
 
+def checked_paths():
+    """Return the paths the linters check (this file's and test_pep257's), those that exist."""
+    return [str(ROOT / p) for p in CHECKED if (ROOT / p).exists()]
+
+
 @pytest.mark.flake8
 @pytest.mark.linter
 def test_flake8():
-    paths = [str(ROOT / p) for p in CHECKED if (ROOT / p).exists()]
-    proc = subprocess.run([sys.executable, '-m', 'ament_flake8.main', *paths], cwd=ROOT,
-                          capture_output=True, text=True, timeout=300)
+    proc = subprocess.run([sys.executable, '-m', 'ament_flake8.main', *checked_paths()],
+                          cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, f'code style errors / warnings:\n{proc.stdout}{proc.stderr}'

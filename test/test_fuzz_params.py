@@ -5,27 +5,18 @@ Issue 17, item 5: ``-p "lockstep.wait_for:=[]"`` (also ``status_period:=[]``, or
 params file) ended in a 17-line ValueError traceback, exit 1.  Issue 13, section 4: a
 misspelt name suggests at most three close names instead of listing all of them.
 """
-from pathlib import Path
 import subprocess
-import sys
-import sysconfig
 
 from hydro_rig_sim.errors import MAX_SUGGESTIONS, ParameterError, unknown_name
 from hydro_rig_sim.parameter_files import load_parameters
 from hydro_rig_sim.ros.node import HydroRigNode
 from hydro_rig_sim.ros.params import parameter_specs
 from hypothesis import given, settings, strategies as st
+from processes import node_cmd
 import pytest
 import rclpy
 
 NAMES = [s.name for s in parameter_specs()]
-
-
-def _node_cmd():
-    script = Path(sysconfig.get_path('scripts')) / 'hydro_rig_node'
-    if script.is_file():
-        return [str(script)]
-    return [sys.executable, '-m', 'hydro_rig_sim.ros.app']
 
 
 def _one_line(proc):
@@ -39,12 +30,12 @@ def _one_line(proc):
                                         ('status_period', 'double'), ('seed', 'integer'),
                                         ('scenario', 'string')])
 def test_an_empty_array_value_exits_2_naming_the_parameter(tmp_path, name, kind):
-    line = _one_line(subprocess.run(_node_cmd() + ['--ros-args', '-p', f'{name}:=[]'],
+    line = _one_line(subprocess.run(node_cmd() + ['--ros-args', '-p', f'{name}:=[]'],
                                     capture_output=True, text=True, timeout=120))
     assert line.startswith(f'hydro_rig_node: error: {name}: must be of type {kind}'), line
     path = tmp_path / 'params.yaml'
     path.write_text(f'/**:\n  ros__parameters:\n    {name}: []\n')
-    line = _one_line(subprocess.run(_node_cmd() + ['--ros-args', '--params-file', str(path)],
+    line = _one_line(subprocess.run(node_cmd() + ['--ros-args', '--params-file', str(path)],
                                     capture_output=True, text=True, timeout=120))
     assert f'{name}: must be of type {kind}' in line and 'empty array' in line, line
 
@@ -69,7 +60,7 @@ def test_an_empty_array_in_process_is_a_parameter_error():
     ('sensors.p_a.noise_sigm', ['sensors.p_a.noise_sigma']),
 ])
 def test_a_misspelt_node_parameter_suggests_at_most_three_close_names(given, expected):
-    line = _one_line(subprocess.run(_node_cmd() + ['--ros-args', '-p', f'{given}:=1.0'],
+    line = _one_line(subprocess.run(node_cmd() + ['--ros-args', '-p', f'{given}:=1.0'],
                                     capture_output=True, text=True, timeout=120))
     hint = line.split('did you mean ', 1)[1].rstrip('?')
     suggested = hint.replace(' or ', ', ').split(', ')

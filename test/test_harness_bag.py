@@ -1,12 +1,5 @@
 """RigHarness.save_bag: the in-process run as a rosbag2 (MCAP) bag, and trace time on reset."""
 
-import json
-import os
-from pathlib import Path
-import shutil
-import subprocess
-import sys
-
 from hydro_rig_sim.bags.continuity import bag_continuity
 from hydro_rig_sim.constants import ATMOSPHERIC_PRESSURE
 from hydro_rig_sim.errors import BagError
@@ -17,12 +10,11 @@ from rosbags.rosbag2 import Reader
 from rosbags.typesys import get_typestore, Stores
 from sensor_msgs.msg import FluidPressure
 from std_msgs.msg import Float64
+from test_bags_batch import read_with_mcap_js
 import yaml
 
 TS = get_typestore(Stores.ROS2_JAZZY)
 PERIOD_NS = 1_000_000
-ROOT = Path(__file__).resolve().parents[1]
-NODE_MODULES = Path(sys.prefix) / 'mcap-js' / 'node_modules'
 HEADER_TYPES = ('sensor_msgs/msg/FluidPressure', 'sensor_msgs/msg/JointState')
 
 
@@ -127,18 +119,10 @@ def test_trace_stamps_and_bag_continue_across_reset(hydro_rig, tmp_path):
 
 def test_foxglove_reader_reads_a_saved_bag(hydro_rig, tmp_path):
     """@mcap/core (the Foxglove app's reader) reads what rosbags reads, CRCs checked."""
-    node = shutil.which('node')
-    assert node, 'node (Node.js) is needed for the @mcap/core check'
-    assert NODE_MODULES.is_dir(), f'{NODE_MODULES} missing: run make venv (npm ci)'
     hydro_rig.command(bdcv=0.5)
     hydro_rig.run_for(0.05)
     path = hydro_rig.save_bag(tmp_path / 'fox')
-    env = dict(os.environ, NODE_PATH=str(NODE_MODULES))
-    proc = subprocess.run([node, str(ROOT / 'test' / 'js' / 'read_mcap.js'),
-                           str(path / 'fox_0.mcap')], capture_output=True, text=True,
-                          timeout=120, env=env)
-    assert proc.returncode == 0, proc.stderr
-    js = json.loads(proc.stdout)
+    js = read_with_mcap_js(path / 'fox_0.mcap')
     msgs, _ = _read(path)
     assert js['done']
     for reader in ('indexed', 'stream'):

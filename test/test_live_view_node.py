@@ -9,36 +9,27 @@ warning).
 """
 
 import os
-from pathlib import Path
 import signal
 import socket
 import subprocess
-import sys
-import sysconfig
 
+import console_rig
 from hydro_rig_sim.constants import ATMOSPHERIC_PRESSURE
 from hydro_rig_sim.errors import ParameterError
 from hydro_rig_sim.interface.topics import tick_topics
 from hydro_rig_sim.ros.node import HydroRigNode
 from hypothesis import given, HealthCheck, settings, strategies as st
+from processes import free_port, LoggedProcess, node_cmd, stop
 import pytest
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import FluidPressure
 from test_live_view import FoxgloveClient
 from waiting import spin_until, wait_until
 
-NS = '/rig1'
+NS = console_rig.NS
 RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-
-
-def free_port():
-    """Return a TCP port free on 127.0.0.1 right now."""
-    with socket.socket() as s:
-        s.bind(('127.0.0.1', 0))
-        return s.getsockname()[1]
 
 
 def stamp_of(cdr):
@@ -47,21 +38,13 @@ def stamp_of(cdr):
             + int.from_bytes(cdr[8:12], 'little'))
 
 
-class Rig:
-    """One node with a live view, a probe with raw subscriptions, one executor."""
+class Rig(console_rig.Rig):
+    """console_rig's Rig (a node with a live view, one executor) plus a probe node."""
 
     def __init__(self, *params):
         """Create the context, the node (namespace /rig1) and the probe."""
-        self.ctx = rclpy.Context()
-        rclpy.init(context=self.ctx)
-        self.executor = SingleThreadedExecutor(context=self.ctx)
-        self.port = free_port()
-        args = ['--ros-args', '-r', f'__ns:={NS}', '-p', f'foxglove.port:={self.port}']
-        for p in params:
-            args += ['-p', p]
-        self.node = HydroRigNode(context=self.ctx, cli_args=args)
+        super().__init__(*params)
         self.probe = rclpy.create_node('probe', context=self.ctx)
-        self.executor.add_node(self.node)
         self.executor.add_node(self.probe)
         self.dds = {}
 
@@ -86,10 +69,8 @@ class Rig:
 
     def close(self):
         """Destroy everything (the node's destroy closes its live view)."""
-        self.executor.shutdown()
-        self.node.destroy_node()
         self.probe.destroy_node()
-        rclpy.try_shutdown(context=self.ctx)
+        super().close()
 
 
 @pytest.fixture
@@ -219,17 +200,12 @@ def test_port_in_use_and_bad_host_are_parameter_errors_naming_them():
         rclpy.try_shutdown(context=ctx)
 
 
-def _node_cmd():
-    script = Path(sysconfig.get_path('scripts')) / 'hydro_rig_node'
-    return [str(script)] if script.is_file() else [sys.executable, '-m', 'hydro_rig_sim.ros.app']
-
-
 def test_executable_port_in_use_is_one_line_exit_2():
     with socket.socket() as busy:
         busy.bind(('127.0.0.1', 0))
         busy.listen()
         port = busy.getsockname()[1]
-        proc = subprocess.run(_node_cmd() + ['--ros-args', '-p', f'foxglove.port:={port}'],
+        proc = subprocess.run(node_cmd() + ['--ros-args', '-p', f'foxglove.port:={port}'],
                               capture_output=True, text=True, timeout=120, env=os.environ)
     assert proc.returncode == 2, proc.stderr
     lines = proc.stderr.strip().splitlines()
@@ -239,23 +215,20 @@ def test_executable_port_in_use_is_one_line_exit_2():
 
 def test_executable_warns_off_the_default_host_and_serves(tmp_path):
     port = free_port()
-    log = tmp_path / 'node.log'
-    with open(log, 'wb') as out:
-        proc = subprocess.Popen(_node_cmd() + ['--ros-args', '-p', f'foxglove.port:={port}',
-                                               '-p', 'foxglove.host:=localhost'],
-                                stdout=out, stderr=subprocess.STDOUT, env=os.environ)
+    node = LoggedProcess(node_cmd() + ['--ros-args', '-p', f'foxglove.port:={port}',
+                                       '-p', 'foxglove.host:=localhost'],
+                         tmp_path / 'node.log', env=os.environ)
     client = None
     try:
-        wait_until(lambda: 'Foxglove console: ws://' in log.read_text()
-                   or proc.poll() is not None, 'the console to start', timeout=60)
-        assert proc.poll() is None, log.read_text()
-        assert 'no authentication' in log.read_text()
+        wait_until(lambda: 'Foxglove console: ws://' in node.text()
+                   or node.proc.poll() is not None, 'the console to start', timeout=60)
+        assert node.proc.poll() is None, node.text()
+        assert 'no authentication' in node.text()
         client = FoxgloveClient(port, subscribe=['/sensors/p_a'], host='localhost')
         client.wait_for(lambda: client.messages.get('/sensors/p_a'), timeout=30,
                         what='live samples from the process')
     finally:
         if client is not None:
             client.close()
-        proc.send_signal(signal.SIGINT)
-        code = proc.wait(30)
-    assert code == 0, log.read_text()
+        stop(node.proc, signal.SIGINT, timeout=30)
+    assert node.proc.returncode == 0, node.text()

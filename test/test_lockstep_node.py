@@ -16,12 +16,11 @@ import re
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from prv_listener import PrvListener, RELIABLE, stamp_ns
 import pytest
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import FluidPressure
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
@@ -30,15 +29,10 @@ from waiting import wait_until
 PERIOD_NS = 1_000_000
 TAU_PRV = 0.02       # s, default PRV lag
 AMBIENT = 101325.0   # Pa
-RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 SILENCE_S = 1.0      # wall window in which nothing may arrive
 
 
-def _ns(stamp):
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
-
-
-class Controller(Node):
+class Controller(PrvListener):
     """
     Answer every sensors/p_prv sample with a prv/command (unless silenced); no start-up code.
 
@@ -47,16 +41,9 @@ class Controller(Node):
     """
 
     def __init__(self, context, value=9e5, early=None):
-        super().__init__('lockstep_test_controller', context=context)
+        super().__init__('lockstep_test_controller', context)
         self.value, self.answer, self.early = value, True, early
-        self.samples, self.clock, self.diagnostics, self.arrivals = [], [], [], []
-        self.truth, self.early_sent_before_sample_0 = [], None
-        self.create_subscription(FluidPressure, 'sensors/p_prv', self.on_sample, RELIABLE)
-        self.create_subscription(FluidPressure, 'ground_truth/p_prv',
-                                 lambda m: self.truth.append((_ns(m.header.stamp),
-                                                              m.fluid_pressure)), RELIABLE)
-        self.create_subscription(Clock, '/clock', lambda m: self.clock.append(_ns(m.clock)),
-                                 RELIABLE)
+        self.diagnostics, self.arrivals, self.early_sent_before_sample_0 = [], [], None
         self.create_subscription(DiagnosticArray, '/diagnostics', self.diagnostics.append,
                                  RELIABLE)
         self.step_client = self.create_client(Trigger, 'step')
@@ -71,7 +58,6 @@ class Controller(Node):
             self.pub.publish(Float64(data=self.early))
 
     def on_sample(self, msg):
-        self.samples.append((_ns(msg.header.stamp), msg.fluid_pressure))
         self.arrivals.append(time.monotonic())
         if self.answer:
             self.pub.publish(Float64(data=self.value))
@@ -254,7 +240,7 @@ def test_guard_names_what_discovery_and_the_barrier_missed(hydro_rig_process, ro
     executor = SingleThreadedExecutor(context=ros_context)
     stamps = []
     listener.create_subscription(FluidPressure, 'sensors/p_prv',
-                                 lambda m: stamps.append(_ns(m.header.stamp)), RELIABLE)
+                                 lambda m: stamps.append(stamp_ns(m.header.stamp)), RELIABLE)
     executor.add_node(listener)
     listener.executor_ = executor
     try:

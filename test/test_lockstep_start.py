@@ -12,13 +12,13 @@ import math
 from hydro_rig_sim.testing.harness import HarnessTimeout
 from hydro_rig_sim.testing.isolated_dds import allocate_domain_id
 import numpy as np
+from prv_listener import PrvListener, RELIABLE, stamp_ns
 import pytest
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from rosgraph_msgs.msg import Clock
+from rclpy.qos import DurabilityPolicy, QoSProfile
 from sensor_msgs.msg import FluidPressure
 from std_msgs.msg import Float64
 
@@ -26,34 +26,22 @@ T = 1e-3                    # s, sample period
 TAU_PRV = 0.02              # s, default PRV lag
 AMBIENT = 101325.0          # Pa, default ambient pressure
 QUANT = 93.08               # Pa, pressure ADC step (sensor table)
-RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 
 
-def _ns(stamp):
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
-
-
-class Reactive(Node):
+class Reactive(PrvListener):
     """Answer every sensors/p_prv sample with one prv/command; no start-up code."""
 
     def __init__(self, context, value=8e5, silent_after=None):
-        super().__init__('reactive', context=context)
+        super().__init__('reactive', context)
         self.value, self.silent_after = value, silent_after
-        self.samples, self.truth, self.clock, self.sent = [], [], [], []
+        self.sent = []
         self.pub = self.create_publisher(Float64, 'prv/command', 10)
-        self.create_subscription(FluidPressure, 'sensors/p_prv', self.on_sample, RELIABLE)
-        self.create_subscription(FluidPressure, 'ground_truth/p_prv',
-                                 lambda m: self.truth.append((_ns(m.header.stamp),
-                                                              m.fluid_pressure)), RELIABLE)
-        self.create_subscription(Clock, '/clock', lambda m: self.clock.append(_ns(m.clock)),
-                                 RELIABLE)
 
     def publish(self, value):
         self.sent.append(value)
         self.pub.publish(Float64(data=value))
 
     def on_sample(self, msg):
-        self.samples.append((_ns(msg.header.stamp), msg.fluid_pressure))
         if self.silent_after is None or len(self.samples) <= self.silent_after:
             self.publish(self.value)
 
@@ -121,7 +109,7 @@ def test_subscription_of_another_participant_gets_sample_0(hydro_rig, ros_contex
     got = []
     try:
         listener.create_subscription(FluidPressure, 'sensors/p_a',
-                                     lambda m: got.append(_ns(m.header.stamp)), RELIABLE)
+                                     lambda m: got.append(stamp_ns(m.header.stamp)), RELIABLE)
         executor.add_node(listener)
         hydro_rig.step(3)                   # no wait_for: sample 0 once discovery settled
         hydro_rig.spin_until(lambda: (executor.spin_once(timeout_sec=0.01), len(got))[1] >= 4,

@@ -13,10 +13,10 @@ import shutil
 import signal
 import subprocess
 import sys
-import sysconfig
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
+from processes import LoggedProcess, node_cmd, stop
 import pytest
 from rcl_interfaces.msg import Parameter, ParameterValue
 from rcl_interfaces.srv import SetParameters, SetParametersAtomically
@@ -34,35 +34,14 @@ AMBIENT = 101325.0
 RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 
 
-def _node_cmd():
-    script = Path(sysconfig.get_path('scripts')) / 'hydro_rig_node'
-    if script.is_file():
-        return [str(script)]
-    return [sys.executable, '-m', 'hydro_rig_sim.ros.app']
-
-
-class Rig:
+class Rig(LoggedProcess):
     """A node process and a log file."""
 
-    def __init__(self, cmd, log: Path, env=None, cwd=None):
-        self.log = log
-        with open(log, 'wb') as out:
-            self.proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, env=env,
-                                         cwd=cwd)
-
-    def text(self):
-        return self.log.read_text(errors='replace')
-
     def stop(self, sig=signal.SIGINT, timeout=15.0):
-        if self.proc.poll() is None:
-            self.proc.send_signal(sig)
-        try:
-            return self.proc.wait(timeout)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-            self.proc.wait()
+        if not stop(self.proc, sig, timeout):
             raise AssertionError(
                 f'node did not exit on {sig!r} within {timeout} s:\n{self.text()}')
+        return self.proc.returncode
 
 
 class Controller:
@@ -117,7 +96,7 @@ def controller():
     (['-p', 'status_period:=1e-9'], 'status_period'),
 ])
 def test_bad_start_up_parameter_exits_2_with_one_line(args, name):
-    proc = subprocess.run(_node_cmd() + ['--ros-args'] + args, capture_output=True, text=True,
+    proc = subprocess.run(node_cmd() + ['--ros-args'] + args, capture_output=True, text=True,
                           timeout=120)
     assert proc.returncode == 2
     lines = [line for line in (proc.stdout + proc.stderr).splitlines() if line.strip()]
@@ -129,7 +108,7 @@ def test_bad_start_up_parameter_exits_2_with_one_line(args, name):
 def test_misspelt_name_in_a_parameter_file_exits_2_naming_it(tmp_path, name):
     path = tmp_path / 'params.yaml'
     path.write_text(f'/**:\n  ros__parameters:\n    {name}: 1.0\n')
-    proc = subprocess.run(_node_cmd() + ['--ros-args', '--params-file', str(path)],
+    proc = subprocess.run(node_cmd() + ['--ros-args', '--params-file', str(path)],
                           capture_output=True, text=True, timeout=120)
     lines = [line for line in (proc.stdout + proc.stderr).splitlines() if line.strip()]
     assert proc.returncode == 2 and len(lines) == 1, lines
@@ -137,7 +116,7 @@ def test_misspelt_name_in_a_parameter_file_exits_2_naming_it(tmp_path, name):
 
 
 def test_stray_non_ros_argument_exits_2_naming_it():
-    proc = subprocess.run(_node_cmd() + ['--sample-rate', '500', '--ros-args', '-p', 'seed:=1'],
+    proc = subprocess.run(node_cmd() + ['--sample-rate', '500', '--ros-args', '-p', 'seed:=1'],
                           capture_output=True, text=True, timeout=120)
     lines = [line for line in (proc.stdout + proc.stderr).splitlines() if line.strip()]
     assert proc.returncode == 2 and len(lines) == 1, lines
@@ -147,8 +126,8 @@ def test_stray_non_ros_argument_exits_2_naming_it():
 # ------------------------------------------------------------------ lab controller
 def test_lab_controller_over_dds(controller, tmp_path):
     """Publish a PRV setpoint; the pressures respond; SIGINT ends the node cleanly."""
-    rig = Rig(_node_cmd() + ['--ros-args', '-p', 'prv.initial_setpoint:=0.0',
-                             '-p', 'bdcv.initial_command:=1.0', '-p', 'seed:=11'],
+    rig = Rig(node_cmd() + ['--ros-args', '-p', 'prv.initial_setpoint:=0.0',
+                            '-p', 'bdcv.initial_command:=1.0', '-p', 'seed:=11'],
               tmp_path / 'node.log')
     try:
         c = controller
@@ -186,7 +165,7 @@ def _call(c, client, request, rig, timeout=60.0):
 
 def test_invalid_parameter_type_code_is_refused_and_the_node_keeps_ticking(controller, tmp_path):
     """A raw SetParameters with type code 99 (known or unknown name) used to end the node."""
-    rig = Rig(_node_cmd() + ['--ros-args', '-p', 'publish_ground_truth:=false'],
+    rig = Rig(node_cmd() + ['--ros-args', '-p', 'publish_ground_truth:=false'],
               tmp_path / 'node.log')
     c = controller
     try:
@@ -221,7 +200,7 @@ def test_sigint_after_parameter_abuse_ends_the_node_promptly(controller, tmp_pat
     The 60 s bound is a hang guard, not a speed figure (the node needs well under 2 s; a
     loaded two-core machine may take many times that).
     """
-    rig = Rig(_node_cmd() + ['--ros-args', '-p', 'scenario:=paper'], tmp_path / 'node.log')
+    rig = Rig(node_cmd() + ['--ros-args', '-p', 'scenario:=paper'], tmp_path / 'node.log')
     c = controller
     try:
         client = AsyncParameterClient(c.node, 'hydro_rig')
@@ -268,7 +247,7 @@ def test_lifecycle_option_runs_a_managed_node(controller, tmp_path):
     from lifecycle_msgs.msg import State, Transition
     from lifecycle_msgs.srv import ChangeState, GetState
 
-    rig = Rig(_node_cmd() + ['--lifecycle', '--ros-args', '-p', 'publish_ground_truth:=false'],
+    rig = Rig(node_cmd() + ['--lifecycle', '--ros-args', '-p', 'publish_ground_truth:=false'],
               tmp_path / 'node.log')
     c = controller
     try:
@@ -293,7 +272,7 @@ def test_lifecycle_option_runs_a_managed_node(controller, tmp_path):
 
 
 def test_sigterm_is_a_clean_exit(controller, tmp_path):
-    rig = Rig(_node_cmd() + ['--ros-args', '-p', 'publish_ground_truth:=false'],
+    rig = Rig(node_cmd() + ['--ros-args', '-p', 'publish_ground_truth:=false'],
               tmp_path / 'node.log')
     try:
         box = []

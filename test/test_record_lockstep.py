@@ -21,6 +21,7 @@ import time
 
 from hydro_rig_sim.bags.continuity import bag_continuity, format_continuity
 from hydro_rig_sim.rosbag.recovery import read_mcap_messages
+from processes import stop
 import pytest
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -61,16 +62,6 @@ class Reactive(Node):
 
 def wait_for(cond, timeout, what, poll=None):
     wait_until(cond, what, timeout, poll or (lambda: time.sleep(0.05)))
-
-
-def _stop(proc):
-    if proc is not None and proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(30)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
 
 
 def _samples_on_disk(bag: Path) -> dict:
@@ -137,8 +128,9 @@ def test_recipe_keeps_every_sample_from_sample_0(ros_context, ros_domain_id, tmp
         recorder.send_signal(signal.SIGINT)
         assert recorder.wait(60) == 0, rec_log.read_text()
     finally:
-        _stop(recorder)
-        _stop(node)
+        for proc in (recorder, node):
+            if proc is not None:
+                stop(proc, signal.SIGINT, timeout=30)
         executor.shutdown()
         controller.destroy_node()
 

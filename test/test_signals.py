@@ -18,13 +18,13 @@ from pathlib import Path
 import signal
 import subprocess
 import sys
-import sysconfig
 import threading
 import time
 
 from hydro_rig_sim.ros.node import HydroRigNode
 from lifecycle_msgs.msg import State, Transition
 from lifecycle_msgs.srv import ChangeState, GetState
+from processes import LoggedProcess, node_cmd
 import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
@@ -40,25 +40,12 @@ SIGNALS = [signal.SIGINT, signal.SIGTERM]
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 
 
-def _node_cmd():
-    script = Path(sysconfig.get_path('scripts')) / 'hydro_rig_node'
-    if script.is_file():
-        return [str(script)]
-    return [sys.executable, '-m', 'hydro_rig_sim.ros.app']
-
-
-class Node:
+class Node(LoggedProcess):
     """A node process writing its log to a file."""
 
     def __init__(self, args, log: Path, domain_id: int, env=None):
-        self.log = log
         env = dict(os.environ if env is None else env, ROS_DOMAIN_ID=str(domain_id))
-        with open(log, 'wb') as out:
-            self.proc = subprocess.Popen(_node_cmd() + args, stdout=out,
-                                         stderr=subprocess.STDOUT, env=env)
-
-    def text(self) -> str:
-        return self.log.read_text(errors='replace')
+        super().__init__(node_cmd() + args, log, env)
 
     def wait_for(self, condition, what, spin=None):
         deadline = time.monotonic() + STATE_TIMEOUT_S
