@@ -33,7 +33,8 @@ import struct
 import subprocess
 import sys
 import threading
-import time
+
+import live_node
 
 SUBPROTOCOL = 'foxglove.sdk.v1'
 
@@ -133,22 +134,13 @@ def run_once(load, args) -> dict:
     executor = SingleThreadedExecutor(context=ctx)
     executor.add_node(node)
 
+    name = f'node ({"with" if console else "without"} console)'
+
     def spin_for(seconds):
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            if proc.poll() is not None:
-                raise RuntimeError(f'node ({"with" if console else "without"} console) exited '
-                                   f'{proc.returncode}: {proc.stderr.read()[-2000:]}')
-            executor.spin_once(timeout_sec=0.05)
+        live_node.spin_for(executor, proc, seconds, name)
     operator = None
     try:
-        end = time.monotonic() + 300
-        while not diags and time.monotonic() < end:
-            spin_for(0.2)
-        if not diags:
-            proc.terminate()
-            raise RuntimeError('no /diagnostics from the node within 300 s: '
-                               f'{proc.communicate(timeout=10)[1][-2000:]}')
+        live_node.wait_for_diagnostics(executor, proc, diags, 300, name)
         if console:
             operator = Operator(port, load)
         spin_for(args.warmup)
@@ -158,12 +150,7 @@ def run_once(load, args) -> dict:
     finally:
         if operator is not None:
             operator.close()
-        proc.terminate()
-        try:
-            proc.wait(10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+        live_node.stop(proc)
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)

@@ -24,11 +24,7 @@ import subprocess
 import sys
 import time
 
-
-def _proc_cpu_s(pid: int) -> float:
-    with open(f'/proc/{pid}/stat') as f:
-        fields = f.read().rsplit(')', 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+import live_node
 
 
 def _flood(topic: str, stop, counter) -> None:
@@ -61,6 +57,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.executors import SingleThreadedExecutor
 
     node = subprocess.Popen([sys.executable, '-m', 'hydro_rig_sim.ros.app', '--ros-args',
                              '-p', 'publish_ground_truth:=false'],
@@ -71,16 +68,17 @@ def main(argv=None) -> int:
     probe.create_subscription(DiagnosticArray, '/diagnostics', lambda m: diags.append(
         {kv.key: kv.value for st in m.status for kv in st.values}), 10)
 
+    executor = SingleThreadedExecutor()
+    executor.add_node(probe)
+
     def spin(seconds):
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            rclpy.spin_once(probe, timeout_sec=0.05)
+        live_node.spin_for(executor, node, seconds)
 
     def window(label, seconds):
         first = len(diags)
-        cpu0, t0 = _proc_cpu_s(node.pid), time.monotonic()
+        cpu0, t0 = live_node.proc_cpu_s(node.pid), time.monotonic()
         spin(seconds)
-        cpu = (_proc_cpu_s(node.pid) - cpu0) / (time.monotonic() - t0)
+        cpu = (live_node.proc_cpu_s(node.pid) - cpu0) / (time.monotonic() - t0)
         got = diags[first:]
         missed = sum(int(d['ticks_missed_window']) for d in got)
         ticks = sum(int(d['ticks_window']) for d in got)
@@ -95,11 +93,7 @@ def main(argv=None) -> int:
         return refused
 
     try:
-        deadline = time.monotonic() + 60
-        while not diags and time.monotonic() < deadline:
-            spin(0.2)
-        if not diags:
-            raise SystemExit('no /diagnostics from the node within 60 s')
+        live_node.wait_for_diagnostics(executor, node, diags, 60)
         print(f'bench_flood {datetime.datetime.utcnow():%Y-%m-%d %H:%M} UTC, '
               f'{os.cpu_count()} CPUs, load {os.getloadavg()[0]:.1f}')
         spin(2.0)
@@ -121,8 +115,8 @@ def main(argv=None) -> int:
             p.join(10)
         print(f'flood rate {rate:,.0f} commands/s sent (both topics)')
     finally:
-        node.terminate()
-        node.wait(10)
+        live_node.stop(node)
+        executor.shutdown()
         rclpy.shutdown()
     return 0
 

@@ -23,6 +23,7 @@ import time
 
 from hydro_rig_sim.testing.isolated_dds import (allocate_domain_id, DISCOVERY_RANGE,
                                                 DISCOVERY_RANGE_VAR)
+from live_node import proc_cpu_s
 
 
 def _controller_class():
@@ -81,15 +82,6 @@ def bench_in_process(context, ticks, runs, executor='events'):
     return rates[1:], shares[1:], cpu[1:]
 
 
-def _cpu_seconds(pid):
-    """Return the user + system CPU time of process ``pid`` so far [s] (Linux /proc)."""
-    import os
-
-    with open(f'/proc/{pid}/stat') as stat:
-        fields = stat.read().rsplit(')', 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
-
-
 def bench_dds(context, domain_id, ticks, runs):
     """Return (ticks/s per run, CPU s per tick of both processes per run), node in a child."""
     from rclpy.executors import SingleThreadedExecutor
@@ -109,12 +101,12 @@ def bench_dds(context, domain_id, ticks, runs):
             while controller.samples < 100 and time.monotonic() < deadline:   # warm-up
                 executor.spin_once(timeout_sec=0.05)
             start, first = time.perf_counter(), controller.samples
-            cpu_start = time.process_time() + _cpu_seconds(rig.process.pid)
+            cpu_start = time.process_time() + proc_cpu_s(rig.process.pid)
             while controller.samples < first + ticks and time.monotonic() < deadline + 120:
                 executor.spin_once(timeout_sec=0.05)
             elapsed = time.perf_counter() - start
             done = controller.samples - first
-            cpu.append((time.process_time() + _cpu_seconds(rig.process.pid) - cpu_start) / done)
+            cpu.append((time.process_time() + proc_cpu_s(rig.process.pid) - cpu_start) / done)
             rates.append(done / elapsed)
             executor.remove_node(controller)
             executor.shutdown()

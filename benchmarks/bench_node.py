@@ -34,15 +34,10 @@ import subprocess
 import sys
 import time
 
+import live_node
+
 RATE_HZ = 1000.0
 PERIOD_NS = 1_000_000
-
-
-def _proc_cpu_s(pid: int) -> float:
-    with open(f'/proc/{pid}/stat') as f:
-        fields = f.read().rsplit(')', 1)[1].split()
-    ticks = os.sysconf('SC_CLK_TCK')
-    return (int(fields[11]) + int(fields[12])) / ticks   # utime + stime (this thread group)
 
 
 def _pct(values, q):
@@ -147,36 +142,23 @@ def run_once(args) -> dict:
                                  '/diagnostics', diag_cb, 10)
 
     def spin_for(seconds):
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            if proc.poll() is not None:
-                raise RuntimeError(f'node exited: {proc.stderr.read()}')
-            executor.spin_once(timeout_sec=0.05)
+        live_node.spin_for(executor, proc, seconds)
 
     try:
         # Wait for the node (numba cache load, DDS discovery), then warm up.
-        deadline = time.monotonic() + 60.0
-        while not diags and time.monotonic() < deadline:
-            spin_for(0.2)
-        if not diags:
-            raise RuntimeError('no /diagnostics from the node within 60 s')
+        live_node.wait_for_diagnostics(executor, proc, diags, 60.0)
         spin_for(args.warmup)
         diag_start = len(diags)
         state['measuring'] = True
-        cpu0, wall0 = _proc_cpu_s(proc.pid), time.monotonic()
+        cpu0, wall0 = live_node.proc_cpu_s(proc.pid), time.monotonic()
         recv_wall0 = time.time_ns()
         spin_for(args.duration)
-        cpu1, wall1 = _proc_cpu_s(proc.pid), time.monotonic()
+        cpu1, wall1 = live_node.proc_cpu_s(proc.pid), time.monotonic()
         recv_wall1 = time.time_ns()
         state['measuring'] = False
         spin_for(1.2)   # in-flight samples + one more /diagnostics
     finally:
-        proc.terminate()
-        try:
-            proc.wait(10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+        live_node.stop(proc)
         sub_node.destroy_node()
         executor.shutdown()
         rclpy.try_shutdown(context=ctx)

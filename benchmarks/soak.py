@@ -26,6 +26,7 @@ import tempfile
 import time
 
 from hydro_rig_sim.bags.continuity import bag_continuity, format_continuity
+from live_node import proc_cpu_s, stop
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import get_typestore, Stores
 
@@ -40,13 +41,6 @@ def proc_rss_kib(pid: int) -> int:
             if line.startswith('VmRSS:'):
                 return int(line.split()[1])
     return 0
-
-
-def proc_cpu_s(pid: int) -> float:
-    """User + system CPU time of a process [s] from /proc."""
-    with open(f'/proc/{pid}/stat') as f:
-        fields = f.read().rsplit(')', 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
 def last_diagnostics(bag: Path) -> dict:
@@ -109,12 +103,8 @@ def main() -> None:
                      f'{rec_log.read_text()[-2000:]}')
     finally:
         for proc in (recorder, node):
-            if proc is not None and proc.poll() is None:
-                proc.send_signal(signal.SIGINT)
-                try:
-                    proc.wait(10)
-                except subprocess.TimeoutExpired:
-                    proc.kill()
+            if proc is not None:
+                stop(proc, signal.SIGINT)
 
     t_read = time.monotonic()
     report = bag_continuity(bag, PERIOD_NS)
