@@ -59,16 +59,16 @@ def bench_in_process(context, ticks, runs, executor='events'):
     for _ in range(runs + 1):            # the first run warms up (JIT, discovery)
         harness = RigHarness(context, scenario='paper', executor=executor)
         controller = controller_class(context)
-        rig = harness._rig
+        lockstep = harness.node.lockstep     # the harness calls its tick() once a tick
         spent = [0.0]
-        tick = rig.tick
+        tick = lockstep.tick
 
         def timed_tick():
             start = time.perf_counter()
             result = tick()
             spent[0] += time.perf_counter() - start
             return result
-        rig.tick = timed_tick
+        lockstep.tick = timed_tick
         harness.add_node(controller, wait_for=['prv/command'])
         harness.start()                  # discovery and sample 0: start-up, not speed
         start, cpu_start = time.perf_counter(), time.process_time()
