@@ -37,6 +37,8 @@ PERIOD_NS = 1_000_000
 STAMPED = ('sensor_msgs/msg/FluidPressure', 'sensor_msgs/msg/JointState')
 ALL_PUBLISHED = {'/' + t.name.lstrip('/'): t.type for t in TOPICS
                  if t.direction == 'pub' and t.group != 'faults'}   # faults: only with faults
+FLOAT64_TRUTH = [t for t, msgtype in ALL_PUBLISHED.items()
+                 if t.startswith('/ground_truth/') and msgtype == 'std_msgs/msg/Float64']
 
 
 def wait_for(cond, timeout, what):
@@ -90,6 +92,26 @@ def live_bag(node, tmp_path_factory):
     return out, result
 
 
+@pytest.fixture(scope='module')
+def offline_bag(live_bag, tmp_path_factory):
+    """Return the offline bag of the live run's scenario and seed, to past its last sample."""
+    path, _ = live_bag
+    msgs, conns = _read(path)
+    last = max(_stamp(conns[t].msgtype, raw) for t, v in msgs.items()
+               if t.startswith('/ground_truth/') and conns[t].msgtype in STAMPED for _, raw in v)
+    # 0.1 s more: a Float64 topic's subscription, read after a stamped one at the stop, may
+    # hold a later tick
+    out = tmp_path_factory.mktemp('offline') / 'offline'
+    return write_offline_bag(out, 'paper', duration=last / 1e9 + 0.1, seed=SEED,
+                             clock=False).path
+
+
+def _consecutive_in(live, offline):
+    """Tell whether the messages ``live`` are one run of consecutive messages of ``offline``."""
+    starts = [i for i, raw in enumerate(offline) if raw == live[0]]
+    return any(offline[i:i + len(live)] == live for i in starts)
+
+
 def test_records_every_topic_of_the_node(live_bag):
     path, result = live_bag
     assert result.stopped_by == 'duration'
@@ -101,7 +123,7 @@ def test_records_every_topic_of_the_node(live_bag):
     assert 1 <= len(msgs['/diagnostics']) <= 3
 
 
-def test_nothing_lost_and_bag_time_is_sim_time(live_bag):
+def test_nothing_lost_and_bag_time_is_sim_time(live_bag, offline_bag):
     path, _ = live_bag
     msgs, conns = _read(path)
     for topic, items in msgs.items():
@@ -116,9 +138,15 @@ def test_nothing_lost_and_bag_time_is_sim_time(live_bag):
         # latency figure, left to the benchmarks.
         times = [t for t, _ in items]
         assert times == sorted(times) and times[-1] < 3600 * 10**9, topic
-    # Float64 topics have no stamp: their counts match the stamped ones of the same group
-    n = len(msgs['/ground_truth/p_a'])
-    assert abs(len(msgs['/ground_truth/q_a']) - n) < 50
+    # Float64 topics have no stamp, their values tell the tick: each ground-truth one holds a
+    # run of consecutive samples of the offline run of the same seed. (Counting them against
+    # a stamped topic of the group cannot show this: the recorder, started after the rig,
+    # gets each topic from the moment its own subscription matched, and on a loaded machine
+    # /ground_truth/q_a matched 147 ms before /ground_truth/p_a.)
+    omsgs, _ = _read(offline_bag)
+    for topic in FLOAT64_TRUTH:
+        assert _consecutive_in([raw for _, raw in msgs[topic]],
+                               [raw for _, raw in omsgs[topic]]), topic
 
 
 def test_metadata_qos_hashes_and_mcap_schemas(live_bag):
@@ -142,7 +170,7 @@ def test_metadata_qos_hashes_and_mcap_schemas(live_bag):
         assert 'offered_qos_profiles' in ch.metadata and ch.metadata['topic_type_hash']
 
 
-def test_live_ground_truth_equals_offline_sample_for_sample(live_bag, tmp_path):
+def test_live_ground_truth_equals_offline_sample_for_sample(live_bag, offline_bag):
     """
     Check that the offline writer reproduces every recorded ground-truth message.
 
@@ -152,11 +180,7 @@ def test_live_ground_truth_equals_offline_sample_for_sample(live_bag, tmp_path):
     path, _ = live_bag
     msgs, conns = _read(path)
     gt = {t: v for t, v in msgs.items() if t.startswith('/ground_truth/')}
-    last = max(_stamp(conns[t].msgtype, raw) for t, v in gt.items()
-               if conns[t].msgtype in STAMPED for _, raw in v)
-    off = write_offline_bag(tmp_path / 'offline', 'paper', duration=last / 1e9, seed=SEED,
-                            clock=False)
-    omsgs, oconns = _read(off.path)
+    omsgs, oconns = _read(offline_bag)
     compared = 0
     for topic, items in gt.items():
         msgtype = conns[topic].msgtype
@@ -167,9 +191,7 @@ def test_live_ground_truth_equals_offline_sample_for_sample(live_bag, tmp_path):
                 compared += 1
         else:
             live = [raw for _, raw in items]
-            offline = [raw for _, raw in omsgs[topic]]
-            starts = [i for i, raw in enumerate(offline) if raw == live[0]]
-            assert any(offline[i:i + len(live)] == live for i in starts), topic
+            assert _consecutive_in(live, [raw for _, raw in omsgs[topic]]), topic
             compared += len(live)
     assert compared > 6 * 1500
 
@@ -178,7 +200,7 @@ def test_live_ground_truth_equals_offline_sample_for_sample(live_bag, tmp_path):
         return {t['topic_metadata']['name']: t['topic_metadata']
                 for t in info['topics_with_message_count']}
 
-    live_meta, off_meta = topic_meta(path), topic_meta(off.path)
+    live_meta, off_meta = topic_meta(path), topic_meta(offline_bag)
     for topic in off_meta:      # same types, hashes and offered QoS as the live recording
         for key in ('type', 'type_description_hash', 'offered_qos_profiles'):
             assert off_meta[topic][key] == live_meta[topic][key], (topic, key)
