@@ -23,6 +23,7 @@ import time
 
 from hydro_rig_sim.testing.isolated_dds import (allocate_domain_id, DISCOVERY_RANGE,
                                                 DISCOVERY_RANGE_VAR)
+from live_node import proc_cpu_s
 
 
 def _controller_class():
@@ -58,16 +59,16 @@ def bench_in_process(context, ticks, runs, executor='events'):
     for _ in range(runs + 1):            # the first run warms up (JIT, discovery)
         harness = RigHarness(context, scenario='paper', executor=executor)
         controller = controller_class(context)
-        rig = harness._rig
+        lockstep = harness.node.lockstep     # the harness calls its tick() once a tick
         spent = [0.0]
-        tick = rig.tick
+        tick = lockstep.tick
 
         def timed_tick():
             start = time.perf_counter()
             result = tick()
             spent[0] += time.perf_counter() - start
             return result
-        rig.tick = timed_tick
+        lockstep.tick = timed_tick
         harness.add_node(controller, wait_for=['prv/command'])
         harness.start()                  # discovery and sample 0: start-up, not speed
         start, cpu_start = time.perf_counter(), time.process_time()
@@ -79,15 +80,6 @@ def bench_in_process(context, ticks, runs, executor='events'):
         rates.append(ticks / elapsed)
         shares.append(spent[0] / elapsed)
     return rates[1:], shares[1:], cpu[1:]
-
-
-def _cpu_seconds(pid):
-    """Return the user + system CPU time of process ``pid`` so far [s] (Linux /proc)."""
-    import os
-
-    with open(f'/proc/{pid}/stat') as stat:
-        fields = stat.read().rsplit(')', 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
 def bench_dds(context, domain_id, ticks, runs):
@@ -109,12 +101,12 @@ def bench_dds(context, domain_id, ticks, runs):
             while controller.samples < 100 and time.monotonic() < deadline:   # warm-up
                 executor.spin_once(timeout_sec=0.05)
             start, first = time.perf_counter(), controller.samples
-            cpu_start = time.process_time() + _cpu_seconds(rig.process.pid)
+            cpu_start = time.process_time() + proc_cpu_s(rig.process.pid)
             while controller.samples < first + ticks and time.monotonic() < deadline + 120:
                 executor.spin_once(timeout_sec=0.05)
             elapsed = time.perf_counter() - start
             done = controller.samples - first
-            cpu.append((time.process_time() + _cpu_seconds(rig.process.pid) - cpu_start) / done)
+            cpu.append((time.process_time() + proc_cpu_s(rig.process.pid) - cpu_start) / done)
             rates.append(done / elapsed)
             executor.remove_node(controller)
             executor.shutdown()
