@@ -190,11 +190,6 @@ def emulator_for(config: NodeConfig):
     return emu, scenario.name if scenario else ''
 
 
-def changed_sensors(old: NodeConfig, new: NodeConfig) -> Dict[str, SensorParameters]:
-    """Return the sensors whose parameters differ between two snapshots."""
-    return {s: p for s, p in new.sensors.items() if old.sensors.get(s) != p}
-
-
 def spec(name: str) -> Optional[P.ParamSpec]:
     """Return the spec of a node parameter (None for rclpy's own parameters)."""
     return _specs().get(name)

@@ -36,7 +36,7 @@ from foxglove import StatusLevel
 from foxglove.websocket import Capability, ServerListener
 from hydro_rig_sim.errors import one_line
 from hydro_rig_sim.interface.messages import float64_serialized
-from hydro_rig_sim.interface.topics import COMMAND_TOPICS, FAULTS_TOPIC
+from hydro_rig_sim.interface.topics import COMMAND_TOPICS, DIAGNOSTIC_ARRAY, FAULTS_TOPIC
 
 from ._impl.rate_limit import RateLimitedLog
 from .console_params import ParameterBridge
@@ -305,7 +305,7 @@ class Console:
     """The live view plus the console's listener, services and playback on one server."""
 
     def __init__(self, node, config):
-        """Start serving ``node`` as ``config`` asks; raise LiveViewError if it cannot."""
+        """Start serving ``node`` as ``config`` asks and log where; LiveViewError if it cannot."""
         check_host(config.foxglove_host, config.foxglove_allow_remote)
         self.node = node
         warn = node.get_logger().warning
@@ -329,8 +329,8 @@ class Console:
                     'server_listener': ConsoleListener(self),
                     'supported_encodings': list(ENCODINGS),
                     'services': console_services(self), 'playback_time_range': TIME_RANGE},
-                fault_channel=(node.resolve_topic_name(FAULTS_TOPIC),
-                               'diagnostic_msgs/msg/DiagnosticArray', encode_fault_labels))
+                fault_channel=(node.resolve_topic_name(FAULTS_TOPIC), DIAGNOSTIC_ARRAY,
+                               encode_fault_labels))
         except BaseException:
             self.close()
             raise
@@ -338,6 +338,11 @@ class Console:
         self.params.server = self.playback.server = server
         self._post_set = self.params.on_ros_change
         node.add_post_set_parameters_callback(self._post_set)
+        node.get_logger().info(
+            f'Foxglove console: ws://{config.foxglove_host}:{server.port} '
+            f'({len(self.view.topics())} topics at {self.view.rate_hz:g} Hz, subprotocol '
+            f'{SUBPROTOCOL}); no authentication: whoever reaches this address can command the '
+            'valves, set parameters, reset and inject faults')
 
     def start_lockstep(self) -> None:
         """Publish lockstep sample 0 now if it is not out (a client will command the rig)."""
@@ -384,15 +389,3 @@ def encode_fault_labels(labels, stamp_ns: int) -> bytes:
     from rclpy.serialization import serialize_message
 
     return serialize_message(fault_labels_message(labels, stamp_ns))
-
-
-def start_console(node, config) -> Console:
-    """Start the console of ``node`` as ``config`` asks (the node: when foxglove.port is not 0)."""
-    console = Console(node, config)
-    view = console.view
-    node.get_logger().info(
-        f'Foxglove console: ws://{config.foxglove_host}:{view.port} ({len(view.topics())} '
-        f'topics at {view.rate_hz:g} Hz, subprotocol {SUBPROTOCOL}); no authentication: '
-        'whoever reaches this address can command the valves, set parameters, reset and '
-        'inject faults')
-    return console

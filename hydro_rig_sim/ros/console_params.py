@@ -85,7 +85,6 @@ class ParameterBridge:
         """Serve ``node``'s parameters; ``status(text, level)`` tells the clients."""
         self._node, self._queue, self._status = node, queue, status
         self.server = None           # set once the server runs
-        self.refused = 0
 
     def _declared(self):
         return self._node.get_parameters_by_prefix('')
@@ -131,7 +130,6 @@ class ParameterBridge:
         return self._queue.call(run)
 
     def _refuse(self, text: str) -> None:
-        self.refused += 1
         self._status(text, 'error')
 
     def on_ros_change(self, parameters: List[Parameter]) -> None:

@@ -43,7 +43,7 @@ from ._impl.commands import command_inputs
 from ._impl.pacing import GcStats, LagStats
 from ._impl.reporting import Reporter
 from ._impl.ticker import Ticker
-from .config import changed_sensors, emulator_for, NodeConfig
+from .config import emulator_for, NodeConfig
 from .lockstep import LockstepDriver, RELIABLE_COMMANDS
 
 
@@ -61,7 +61,7 @@ class HydroRigNode(Node):
             self.lock = threading.RLock()
             #: Called (in the tick thread) with the exception if the tick loop dies.
             self.on_fatal: Optional[Callable[[BaseException], None]] = None
-            self._ticker = self._gc = self._lockstep = self._console = self._live_view = None
+            self._ticker = self._gc = self._lockstep = self._console = None
             self._reporter: Optional[Reporter] = None
             self._live: Tuple[NodeConfig, Dict[str, object]] = (param_binding.declare(self), {})
             self._emu = None
@@ -106,9 +106,9 @@ class HydroRigNode(Node):
         self._reset_srv = self.create_service(Trigger, 'reset', self._on_reset)
         if cfg.foxglove_port:   # last: a failure leaves nothing half-built
             extras.require('foxglove')
-            from .console import start_console
-            self._console = start_console(self, cfg)
-            self._live_view = self._ticker.live_view = self._console.view
+            from .console import Console
+            self._console = Console(self, cfg)
+            self._ticker.live_view = self._console.view
             # console jobs wait for the tick thread's slack
             self._console.queue.deferred = lambda: self._ticker.running
         clock = f'sim time x{cfg.real_time_factor:g}' if cfg.publish_clock else 'wall clock'
@@ -300,16 +300,17 @@ class HydroRigNode(Node):
             try:
                 if new.rig != config.rig:
                     self._emu.set_rig_parameters(new.rig)
-                for sensor, sp in changed_sensors(config, new).items():
-                    self._emu.sensors.set_parameters(sensor, sp)
+                for sensor, sp in new.sensors.items():
+                    if sp != config.sensors[sensor]:
+                        self._emu.sensors.set_parameters(sensor, sp)
             except (HydroRigError, ArithmeticError, ValueError, TypeError) as exc:
                 self._emu.set_rig_parameters(config.rig)
                 for sensor, sp in config.sensors.items():
                     self._emu.sensors.set_parameters(sensor, sp)
                 return SetParametersResult(successful=False, reason=one_line(exc))
             self._live = (new, pubs)
-        if self._live_view is not None and new.foxglove_rate_hz != config.foxglove_rate_hz:
-            self._live_view.set_rate(new.foxglove_rate_hz)
+        if self._console is not None and new.foxglove_rate_hz != config.foxglove_rate_hz:
+            self._console.view.set_rate(new.foxglove_rate_hz)
         return SetParametersResult(successful=True)
 
     def reset(self) -> str:
@@ -360,7 +361,7 @@ class HydroRigNode(Node):
         return super().destroy_node()
 
     def _close_console(self) -> None:
-        console, self._console, self._live_view = self._console, None, None
+        console, self._console = self._console, None
         if self._ticker is not None:
             self._ticker.live_view = None
         if console is not None:

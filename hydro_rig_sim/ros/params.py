@@ -148,9 +148,7 @@ def _plant_specs() -> List[ParamSpec]:
     defaults = RigParameters.defaults().as_dict()
     plant_ranges = RigParameters.ranges()
     specs = []
-    for entry in RigParameters.describe():
-        name, unit, description, symbol, live = entry[:5]
-        source = entry[5] if len(entry) > 5 else ''
+    for name, unit, description, symbol, live, source in RigParameters.describe():
         text = f'{description} [{unit}]'
         if symbol:
             text += f'; paper symbol {symbol}'
@@ -174,16 +172,11 @@ def _sensor_specs() -> List[ParamSpec]:
         for field, unit, description in fields:
             if unit.startswith('signal unit'):
                 unit = signal_unit
-            value = values[field]
-            low, high = ranges[field]
-            if field == 'decimation':
-                value, rng = int(value), (int(low), int(high))
-            else:
-                value, rng = float(value), (float(low), float(high))
+            value = values[field]      # an int (decimation) or a float, as declared
             specs.append(ParamSpec(
                 f'{SENSOR_PREFIX}{sensor}.{field}', value,
                 f'sensor {sensor}: {description} [{unit}]; live-changeable', False, 'sensor',
-                field=field, sensor=sensor, range=rng,
+                field=field, sensor=sensor, range=tuple(map(type(value), ranges[field])),
                 constraints='validated by SensorParameters.validate()'))
     return specs
 

@@ -28,12 +28,6 @@ from hydro_rig_sim.rosbag.qos import qos_as_discovered, qos_to_rosbags
 from hydro_rig_sim.rosbag.writer import BagWriter, canonical_cdr, TopicSpec
 
 
-def _type_name(msg_class) -> str:
-    """Return ``pkg/msg/Name`` of a generated message class."""
-    package, kind = msg_class.__module__.split('.')[:2]
-    return f'{package}/{kind}/{msg_class.__name__}'
-
-
 class RunCapture:
     """Every message the rig node publishes or receives on a rig topic, in sim time."""
 
@@ -105,7 +99,7 @@ class RunCapture:
     def _specs(self) -> List[TopicSpec]:
         specs = []
         for topic, pub in self._publishers.items():
-            specs.append(TopicSpec(topic, _type_name(pub.msg_type),
+            specs.append(TopicSpec(topic, self._rig_topics[topic].type,
                                    (qos_as_discovered(qos_to_rosbags(pub.qos_profile)),)))
         for topic in sorted(self._commands):
             offered = tuple(qos_as_discovered(qos_to_rosbags(info.qos_profile))

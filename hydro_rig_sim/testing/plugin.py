@@ -78,11 +78,9 @@ def domain_range(config) -> tuple:
 def pytest_configure(config):
     """Register the ``hydro_rig`` marker and check the domain range."""
     domain_range(config)
-    config.addinivalue_line(
-        'markers',
-        'hydro_rig(scenario=None, params={}, sensors={}, seed=0, sample_rate_hz=1000.0, '
-        "namespace='/', ground_truth=True, lockstep=True, wait_for=(), node_params={}): "
-        'configure the hydro_rig / hydro_rig_process fixtures (hydro_rig_sim)')
+    arguments = ', '.join(f'{k}={v!r}' for k, v in {**MARKER_DEFAULTS, **PROCESS_DEFAULTS}.items())
+    config.addinivalue_line('markers', f'{MARKER}({arguments}): configure the hydro_rig / '
+                            'hydro_rig_process fixtures (hydro_rig_sim)')
 
 
 def marker_config(request, process: bool = False) -> dict:

@@ -121,10 +121,6 @@ class Pacer:
             pass
         return True
 
-    def is_missed(self, lag_ns: int) -> bool:
-        """Tell whether a tick published ``lag_ns`` after its deadline was missed."""
-        return lag_ns > self.period_ns / self.scale
-
 
 def run_loop(pacer: Pacer, first: Any, publish: Callable[[Any], int],
              compute: Callable[[int], Any], after: Callable[[int], None],
@@ -147,7 +143,7 @@ def run_loop(pacer: Pacer, first: Any, publish: Callable[[Any], int],
         now = clock()
         if pacer.paced and lag is not None:
             delay = now - deadline
-            lag.add(delay, pacer.is_missed(delay))
+            lag.add(delay, delay > pacer.period_ns / pacer.scale)   # missed (module doc)
         after(now)
         k += 1
         pending = compute(k)

@@ -49,13 +49,9 @@ class Reporter:
             self._status_ns += period
             if now_ns - self._status_ns >= period:
                 self._status_ns = now_ns
-            self._node.get_logger().info(self.status_line())
-
-    def status_line(self) -> str:
-        """Return the one-line status (sim time, x, P_A, P_B, contact, real-time factor)."""
-        k = self._ticker.k
-        return D.status_line(self._ticker.last_sample,
-                             k * self._node.config.period_ns / NS_PER_S, self._rtf_achieved)
+            sim_time_s = self._ticker.k * self._node.config.period_ns / NS_PER_S
+            self._node.get_logger().info(
+                D.status_line(self._ticker.last_sample, sim_time_s, self._rtf_achieved))
 
     def snapshot(self, now_ns: Optional[int] = None) -> D.DiagnosticsSnapshot:
         """Return the figures of the window since the last call (and start a new window)."""
