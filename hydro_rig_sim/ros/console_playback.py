@@ -63,9 +63,8 @@ class Playback:
         """Return the playback state now (at the time of the last tick)."""
         node = self._node
         now = int(node.stamp_ns(node.tick_count))
-        if not self.lockstep:
-            cfg = node.config
-            speed = cfg.real_time_factor if cfg.publish_clock else 1.0
+        if not self.lockstep:     # (real_time_factor is 1 unless publish_clock: config.py)
+            speed = node.config.real_time_factor
             return PlaybackState(PlaybackStatus.Playing, now, float(speed), False, request_id)
         status = PlaybackStatus.Playing if self.playing else PlaybackStatus.Paused
         return PlaybackState(status, now, float(self.speed), did_seek, request_id)

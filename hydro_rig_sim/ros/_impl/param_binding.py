@@ -133,8 +133,7 @@ def check_qos_overrides(node, declared: Dict[str, Any]) -> None:
     for name in sorted(n for n in declared if n.startswith(QOS_PREFIX)):
         value = declared[name]
         rest = name[len(QOS_PREFIX):]
-        topic, entity, policy = (rest.rsplit('.', 2) + ['', ''])[:3] if rest.count('.') >= 2 \
-            else (rest, '', '')
+        topic, entity, policy = rest.rsplit('.', 2) if rest.count('.') >= 2 else (rest, '', '')
         want = {'publisher': 'pub', 'subscription': 'sub'}.get(entity)
         if topic not in topics or want is None or topics[topic] != want:
             kinds = {'pub': 'publisher', 'sub': 'subscription'}

@@ -63,8 +63,7 @@ class Reporter:
         ticks = k - last_k
         if now_ns > last_ns:
             self._rtf_achieved = ticks * cfg.period_ns / (now_ns - last_ns)
-        target = (0.0 if cfg.lockstep else   # lockstep: no speed target
-                  cfg.real_time_factor if cfg.publish_clock else 1.0)
+        target = 0.0 if cfg.lockstep else cfg.real_time_factor   # lockstep: no speed target
         timing = D.timing_figures(
             ticker.lag, self._gc, self._rtf_achieved, target, ticks, ticker.scheduling,
             node.lockstep.timeouts() if cfg.lockstep else (None, None))

@@ -165,7 +165,7 @@ class Ticker:
     def _run(self):
         set_timer_slack_ns(1)
         cfg = self._node.config
-        rtf = cfg.real_time_factor if cfg.publish_clock else 1.0
+        rtf = cfg.real_time_factor      # 1 unless publish_clock (config.py)
         pacer = Pacer(cfg.period_ns, scale=rtf or 1.0, paced=rtf != 0.0)
         try:
             if pacer.paced and cfg.realtime_priority > 0:
