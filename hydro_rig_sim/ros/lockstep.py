@@ -68,7 +68,6 @@ class Discovery:
         """Check ``node``'s subscriptions of ``topics()`` and its sample publishers."""
         self._node, self._topics = node, topics
         self.settle_s = settle_s
-        self._settle_ns = int(settle_s * NS_PER_S)
         self._since_ns: Optional[int] = None
         self._last: Optional[tuple] = None
 
@@ -132,7 +131,7 @@ class Discovery:
                 return False
         if self._since_ns is None:
             self._since_ns = now_ns
-        return now_ns - self._since_ns >= self._settle_ns
+        return now_ns - self._since_ns >= self.settle_s * NS_PER_S
 
 
 class LockstepDriver:
