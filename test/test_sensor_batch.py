@@ -53,18 +53,20 @@ finite = st.floats(-1e6, 1e6, allow_nan=False)
 
 
 @settings(max_examples=40, deadline=None)
-@given(decimation=st.integers(1, 5), sigma=st.floats(0, 1e3), bias=finite,
-       quantization=st.sampled_from([0.0, 0.1, 93.08, 1e3]),
-       bandwidth=st.sampled_from([math.inf, 50.0, 233.13, 1e6]),
-       limits=st.tuples(finite, st.floats(1.0, 1e6)), seed=st.integers(0, 2**32),
+@given(decimation=st.integers(1, 5), sigma=st.floats(0, 0.1), bias=st.floats(-1, 1),
+       quantization=st.sampled_from([0.0, 2.0 ** -32, 1.5e-5, 0.01, 0.25]),
+       bandwidth=st.sampled_from([1e-3, 50.0, 233.13, 1e6]),
+       low=st.floats(-101325.0, 1e6), span=st.floats(1e3, 1e6), seed=st.integers(0, 2**32),
        values=st.lists(finite, min_size=1, max_size=60))
-def test_random_parameters_and_inputs(decimation, sigma, bias, quantization, bandwidth, limits,
-                                      seed, values):
-    low, span = limits
+def test_random_parameters_and_inputs(decimation, sigma, bias, quantization, bandwidth, low,
+                                      span, seed, values):
+    # noise, bias and ADC step are drawn as fractions of the span and the range within a
+    # pressure sensor's limits, so that (nearly) every draw is a sensor the declared ranges
+    # accept; drawing them absolutely made hypothesis reject most draws (filter_too_much)
     try:
-        p = SensorParameters(decimation=decimation, noise_sigma=sigma, bias=bias,
-                             quantization=quantization, range_min=low, range_max=low + span,
-                             bandwidth_hz=bandwidth)
+        p = SensorParameters(decimation=decimation, noise_sigma=sigma * span, bias=bias * span,
+                             quantization=quantization * span, range_min=low,
+                             range_max=low + span, bandwidth_hz=bandwidth)
         p.validate('pressure')           # 'p_a' is a pressure sensor: its kind's limits too
     except ValueError:
         assume(False)                    # outside the declared ranges: refused, not sampled
