@@ -92,10 +92,6 @@ class RigEmulator:
         low, high = self._limits(name)
         return min(max(value, low), high)
 
-    def _played(self, name: str, t: float) -> float:
-        """Return the scenario's command ``name`` at t [s], clamped to its limits."""
-        return self._clamped(name, getattr(self.scenario, _PROFILE[name]).at(t))
-
     def command_schedule(self, n: int) -> tuple:
         """
         Return (PRV setpoint, BDCV command) arrays of the next ``n`` ticks.
@@ -240,7 +236,8 @@ class RigEmulator:
         t0 = self.t
         for name in INPUTS:
             if self._from_scenario[name]:
-                self._commands[name] = self._played(name, t0)
+                self._commands[name] = self._clamped(name, getattr(self.scenario,
+                                                                   _PROFILE[name]).at(t0))
         p_set, u_cmd = self._commands['prv'], self._commands['bdcv']
         if self._faults.plant_faults:
             p_set, u_cmd = self._apply_plant_faults(t0, p_set, u_cmd)

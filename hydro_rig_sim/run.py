@@ -51,7 +51,6 @@ class RunArrays:
     variances: dict            # name -> sensor noise variance (SI^2)
     faults: dict               # fault id -> (n + 1,) int8, 1 = active at that sample instant
     impacts: list              # model.Impact
-    strategy: str = 'batch'
 
     @property
     def times(self) -> np.ndarray:
@@ -151,5 +150,4 @@ def _ticks(emu, n: int, sensors: bool, on_tick) -> RunArrays:
     readings = ({name: (np.array(due[name], dtype=np.int64), np.array(values[name], dtype=float))
                  for name in due} if sensors else {})
     return RunArrays(start_ns, stamps, samples, force, p_set, u_cmd, readings,
-                     variances if sensors else {}, {}, list(emu.rig.impacts[first_impact:]),
-                     'ticks')
+                     variances if sensors else {}, {}, list(emu.rig.impacts[first_impact:]))

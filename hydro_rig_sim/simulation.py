@@ -16,7 +16,6 @@ from pathlib import Path
 
 from hydro_rig_sim.emulator import make_emulator
 from hydro_rig_sim.model import RigParameters
-from hydro_rig_sim.model.rig import check_state
 from hydro_rig_sim.model.state import CSV_COLUMNS
 from hydro_rig_sim.run import run
 from hydro_rig_sim.scenarios import Scenario
@@ -39,7 +38,6 @@ def simulate(scenario: Scenario, params: RigParameters | None = None,
     duration = scenario.duration if duration is None else duration
     if not duration > 0 or not rate_hz > 0:
         raise ValueError(f'duration and rate must be > 0 (got {duration}, {rate_hz})')
-    check_state(scenario.initial_state(params), params)
     emu = make_emulator(scenario, parameters=params, sample_rate_hz=rate_hz)
     arrays = run(emu, emu.ticks_in(duration), sensors=False)
     columns = {name: arrays.column(name) for name in CSV_COLUMNS[1:] + ('contact',)}

@@ -15,7 +15,7 @@ the very bytes the live node publishes (the same TickSample -> ROS mapping as
 from __future__ import annotations
 
 import contextlib
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 import math
 from pathlib import Path
 import shutil
@@ -42,7 +42,6 @@ class OfflineResult:
     duration_s: float          # simulated
     wall_s: float              # elapsed
     bytes: int  # noqa: A003 (public result field, read by cli/bags.py and benchmarks)
-    parameters: dict[str, Any] = field(default_factory=dict)
     method: str = 'tick'       # 'batch' or 'tick': which path wrote the bag
 
     @property
@@ -170,7 +169,7 @@ def write_offline_bag(out_dir: Path | str,
     path = Path(out_dir)
     size = sum(p.stat().st_size for p in path.iterdir())
     return OfflineResult(path, n_ticks, counts, n_ticks / rate, wall, size,
-                         dict(parameters or {}), 'batch' if use_batch else 'tick')
+                         'batch' if use_batch else 'tick')
 
 
 @contextlib.contextmanager
@@ -197,7 +196,7 @@ def _write_batch(bag, emu, n_ticks, conns, ambient, ground_truth, clock):
     write_streams(bag, streams, [conns[rel][0] for rel in rel_topics])
 
 
-def _diagnostics_builder(namespace: str = '/'):
+def _diagnostics_builder(namespace: str):
     """
     Return a 1 Hz DiagnosticArray builder like the node's (shared builder, interface/).
 

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import collections
 from contextlib import suppress
-from dataclasses import dataclass, field, KW_ONLY
+from dataclasses import dataclass, KW_ONLY
 import os
 from pathlib import Path
 import signal
@@ -40,7 +40,6 @@ from typing import Callable, Sequence, TextIO
 from hydro_rig_sim.errors import BagError
 from hydro_rig_sim.interface.dds_profile import node_profile
 from hydro_rig_sim.interface.topics import CLOCK_TOPIC, msg_class
-from hydro_rig_sim.rosbag.mcap_storage import DEFAULT_CHUNK_BYTES
 from hydro_rig_sim.rosbag.writer import BagWriter, check_output_dir
 
 from .continuity import CLOCK, sample_stamp_ns
@@ -48,6 +47,7 @@ from .record_topics import bag_topic, discovered, plan_topics, subscription_qos
 
 DEFAULT_QUEUE_DEPTH = 10000
 FLUSH_PERIOD_S = 1.0
+PROGRESS_PERIOD_S = 0.5
 
 
 @dataclass
@@ -55,9 +55,8 @@ class RecordResult:
     path: Path
     counts: dict[str, int]
     elapsed_s: float
-    bytes: int  # noqa: A003 (public result field, read by bags/cli.py and benchmarks)
+    bytes: int  # noqa: A003 (public result field, read by cli/bags.py and benchmarks)
     stopped_by: str             # "duration" | "signal" | "shutdown"
-    topics: list[str] = field(default_factory=list)
 
     @property
     def messages(self) -> int:
@@ -87,8 +86,6 @@ class Recorder:
     use_sim_time: bool = False
     queue_depth: int = DEFAULT_QUEUE_DEPTH
     progress: TextIO | None = sys.stderr
-    progress_period: float = 0.5
-    chunk_bytes: int = DEFAULT_CHUNK_BYTES
     install_signal_handlers: bool = True
 
     def __post_init__(self) -> None:
@@ -225,7 +222,7 @@ class Recorder:
             'hydro_rig_sim.clock': 'sim' if self.use_sim_time else 'receive (system)',
             'hydro_rig_sim.ros_domain_id': os.environ.get('ROS_DOMAIN_ID', '0'),
         }
-        bag = BagWriter(self.out_dir, [], chunk_bytes=self.chunk_bytes, custom_data=meta)
+        bag = BagWriter(self.out_dir, [], custom_data=meta)
         bag.open()
         conns: dict = {}
         skipped: set = set()
@@ -282,7 +279,7 @@ class Recorder:
                 if now - last_flush >= FLUSH_PERIOD_S:
                     bag.flush()
                     last_flush = now
-                if self.progress is not None and now - last_progress >= self.progress_period:
+                if self.progress is not None and now - last_progress >= PROGRESS_PERIOD_S:
                     self._print_progress(now - start_wall, bag, ns_prefix, final=False)
                     last_progress = now
                 if not n:
@@ -304,8 +301,7 @@ class Recorder:
         if self.progress is not None:
             self._print_progress(elapsed, bag, ns_prefix, final=True)
         size = sum(p.stat().st_size for p in self.out_dir.iterdir())
-        return RecordResult(self.out_dir, dict(bag.counts), elapsed, size, reason,
-                            list(bag.counts))
+        return RecordResult(self.out_dir, dict(bag.counts), elapsed, size, reason)
 
     def _print_progress(self, elapsed: float, bag: BagWriter, ns_prefix: str, final: bool) -> None:
         """

@@ -58,7 +58,6 @@ class FitResult:
     cost_before: float         # RMS of the noise-normalised residuals, all signals
     cost_after: float
     params: RigParameters
-    points: int
     evaluations: int
     message: str
     converged: bool = True
@@ -164,7 +163,7 @@ def fit(recording, base: RigParameters, names, k0: int, k1: int,
         names, {k: getattr(base, k) for k in names}, {k: getattr(params, k) for k in names},
         dict(zip(names, sig_total[:n] * scale[:n])), dict(zip(names, sig_fit[:n] * scale[:n])),
         dict(zip(names, sig_supply[:n] * scale[:n])), prob.replayer.supply_noise,
-        corr[:n, :n], rms_before, rms_after, cost_before, cost_after, params, prob.size,
+        corr[:n, :n], rms_before, rms_after, cost_before, cost_after, params,
         prob.evaluations, res.message, converged=bool(res.status > 0),
         noise=dict(prob.noise),
         sensitivity=dict(zip(names, np.abs(sens[:n]))), white=white, lag=lag,

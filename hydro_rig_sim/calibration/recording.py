@@ -70,11 +70,6 @@ class Recording:
         return len(self.bdcv)
 
     @property
-    def t(self) -> np.ndarray:
-        """Grid instants [s since the first sample]."""
-        return np.arange(self.n) * self.period
-
-    @property
     def duration(self) -> float:
         """Time of the last grid point [s]."""
         return (self.n - 1) * self.period

@@ -54,11 +54,11 @@ import math
 
 from hydro_rig_sim.errors import ModelDivergedError, ParameterError
 from hydro_rig_sim.model import RigParameters, RigState
-from hydro_rig_sim.model.integrator import (advance_ws, EVENT_COLUMNS, initial_contact,
-                                            new_workspace, OK)
+from hydro_rig_sim.model.integrator import advance_ws, initial_contact, new_workspace, OK
 from hydro_rig_sim.model.parameters import PRV_LAG
-from hydro_rig_sim.model.plant import Coefficients, PA, PB, PS, QA, QB, X
+from hydro_rig_sim.model.plant import Coefficients
 from hydro_rig_sim.model.rig import check_state, default_initial_state
+from hydro_rig_sim.model.state import EVENT_COLUMNS, PA, PB, PS, QA, QB, X
 from hydro_rig_sim.sensors import default_sensor_parameters
 import numpy as np
 from scipy import sparse

@@ -26,8 +26,8 @@ MAX_CORRELATION = 0.99
 MAX_MISFIT = 3.0
 
 
-def verdict(result, recording=None) -> list:
-    """Return the reasons not to trust ``result`` (an empty list: trusted)."""
+def verdict(result, recording) -> list:
+    """Return the reasons not to trust ``result`` (fitted to ``recording``; empty: trusted)."""
     reasons = []
     if not result.converged:
         reasons.append(f'the optimiser did not converge ({result.message})')
@@ -54,7 +54,7 @@ def verdict(result, recording=None) -> list:
         why = (f'residuals far above the sensor noise estimated from the recording ({ratio} '
                'its sigma): the model structure does not fit, or the fit ended in a local '
                'minimum')
-        if recording is not None and not getattr(recording, 'bdcv_recorded', True):
+        if not recording.bdcv_recorded:
             why += (f' (the bag has no bdcv/command and {recording.bdcv_source.split(" (")[0]} '
                     'was assumed: if the BDCV moved, record its command)')
         reasons.append(why)

@@ -98,17 +98,20 @@ class FaultInjector:
 
         Delay lines and stuck values are cleared; labels are published again.
         """
-        self.faults = self.scheduled
-        self.plant_faults = tuple(f for f in self.faults if f.target == PLANT)
-        self.injected = ()
-        self._sensor = {}
-        for f in self.faults:
-            if f.target != PLANT:
-                self._sensor.setdefault(f.target, []).append(
-                    _SensorFault(f, self.seed, self.period))
+        self.faults, self.plant_faults, self.injected, self._sensor = (), (), (), {}
+        for f in self.scheduled:
+            self._add(f)
         self._last_levels = None
         self._next_label_ns = 0
-        self._last_reading = {}
+
+    def _add(self, fault: Fault) -> None:
+        """Play ``fault`` from now on: a plant fault, or a link of its sensor's chain."""
+        self.faults += (fault,)
+        if fault.target == PLANT:
+            self.plant_faults += (fault,)
+        else:
+            self._sensor.setdefault(fault.target, []).append(
+                _SensorFault(fault, self.seed, self.period))
 
     # -- run-time injection -----------------------------------------------------------------
     def inject(self, fault: Fault) -> None:
@@ -119,13 +122,8 @@ class FaultInjector:
         if len(self.faults) >= MAX_FAULTS:
             raise ScenarioError(f'faults: {len(self.faults)} faults in this run, the limit is '
                                 f'{MAX_FAULTS} (reset forgets the injected faults)')
-        self.faults += (fault,)
+        self._add(fault)
         self.injected += (fault.id,)
-        if fault.target == PLANT:
-            self.plant_faults += (fault,)
-        else:
-            self._sensor.setdefault(fault.target, []).append(
-                _SensorFault(fault, self.seed, self.period))
 
     def end_injected(self, t: float) -> tuple:
         """
@@ -202,7 +200,6 @@ class FaultInjector:
             if value is not None:
                 low, high = ranges[name]
                 value = saturate(value, low, high)
-                self._last_reading[name] = value
             out[name] = value
             stamps[name] = stamp
         return out, stamps

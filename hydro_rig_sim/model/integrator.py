@@ -51,7 +51,6 @@ from .friction import breaks_away, static_friction, sticks
 from .jacobian import couplings, structure_key
 from .piston import rebound_velocity
 from .plant import net_force, physical_value, ports_open, rhs, stiff_diagonal
-from .state import EVENT_COLUMNS  # noqa: F401 - re-exported (calibration/replay.py)
 from .state import N_COLUMNS, N_STATES, QA, QB, S, SAMPLED_INDEX, V, X
 
 STUCK = 3   # plant.Contact.STUCK (an int constant for the compiled code)

@@ -42,11 +42,6 @@ def _saturate_quantize_all(v, lo, hi, q):
     return out
 
 
-def _saturate_quantize(v: np.ndarray, p: SensorParameters) -> np.ndarray:
-    v = np.ascontiguousarray(v, dtype=np.float64)
-    return _saturate_quantize_all(v, p.range_min, p.range_max, p.quantization)
-
-
 def sample_run(params_by_name: Mapping[str, SensorParameters], tick_rate_hz: float, seed: int,
                truth: Mapping[str, np.ndarray]) -> dict:
     """
@@ -72,6 +67,6 @@ def sample_run(params_by_name: Mapping[str, SensorParameters], tick_rate_hz: flo
         ticks = np.arange(1, len(u) + 1)
         due = np.flatnonzero(ticks % p.decimation == 0)
         z = ch.rng.standard_normal(len(due))
-        v = y[due] + p.bias + p.noise_sigma * z
-        out[name] = (due, _saturate_quantize(v, p))
+        v = y[due] + p.bias + p.noise_sigma * z     # a new contiguous float64 array
+        out[name] = (due, _saturate_quantize_all(v, p.range_min, p.range_max, p.quantization))
     return out
