@@ -174,8 +174,8 @@ class Recorder:
         clock = node.get_clock()
         now_ns = (lambda: clock.now().nanoseconds) if self.use_sim_time else time.time_ns
         plan = plan_topics(self.topics, self.namespace)
-        subs = [self._subscribe(node, t, queue.append, now_ns) for t in plan if t.known]
-        recorded_names = [t.name for t in plan if t.known]
+        known = [t for t in plan if t.known]
+        subs = [self._subscribe(node, t, queue.append, now_ns) for t in known]
         clock_subs = []
         if self.use_sim_time:   # the first /clock: where sim-time bag time and --duration start
             clock_subs.append(node.create_subscription(
@@ -201,10 +201,8 @@ class Recorder:
             except _Stop:
                 raise BagError('interrupted before recording started; no bag written') from None
             subs += [self._subscribe(node, t, queue.append, now_ns) for t in found]
-            recorded_names += [t.name for t in found]
-            topics = {t.name: t for t in plan if t.known}
-            topics.update((t.name, t) for t in found)
-            recorded = list(zip(subs, recorded_names))
+            topics = {t.name: t for t in known + found}     # names are unique (plan_topics)
+            recorded = list(zip(subs, topics))              # (subscription, its topic)
             return self._record(node, queue, topics, now_ns, spinner, spin_error,
                                 lambda: _take_rest(recorded, queue.append, now_ns))
         finally:
