@@ -8,8 +8,9 @@ for the node's first /diagnostics, and the stop at the end.  Not a benchmark its
 
 import os
 import signal
-import subprocess
 import time
+
+from hydro_rig_sim.testing.process import stop_process
 
 
 def proc_cpu_s(pid: int) -> float:
@@ -51,10 +52,4 @@ def wait_for_diagnostics(executor, proc, diags: list, timeout: float,
 
 def stop(proc, sig=signal.SIGTERM, timeout: float = 10.0) -> None:
     """Send ``sig`` to ``proc`` if it still runs; SIGKILL it after ``timeout`` s."""
-    if proc.poll() is None:
-        proc.send_signal(sig)
-    try:
-        proc.wait(timeout)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait()
+    stop_process(proc, sig, timeout)

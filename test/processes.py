@@ -1,15 +1,15 @@
 """
-The tests' child processes: the node's command line, a process logging to a file, stopping.
+The tests' child processes: the node's command line, a process logging to a file, Dask.
 
 ``node_cmd()`` is the installed ``hydro_rig_node`` (``python -m hydro_rig_sim.ros.app`` where
-the scripts are not installed); ``stop()`` is how a test ends a child it started: a signal, a
-bounded wait, SIGKILL when the wait runs out.  ``start_dask()`` starts a Dask scheduler and
-workers on loopback (test_bags_scaleout, test_bags_dataset_faults).
+the scripts are not installed).  A test ends a child it started with the testing API's
+``hydro_rig_sim.testing.process.stop_process`` (a signal, a bounded wait, SIGKILL when the wait
+runs out).  ``start_dask()`` starts a Dask scheduler and workers on loopback
+(test_bags_scaleout, test_bags_dataset_faults).
 """
 
 import os
 from pathlib import Path
-import signal
 import socket
 import subprocess
 import sys
@@ -31,23 +31,6 @@ def free_port():
     with socket.socket() as s:
         s.bind(('127.0.0.1', 0))
         return s.getsockname()[1]
-
-
-def stop(proc, sig=signal.SIGINT, timeout=30.0):
-    """
-    Send ``sig`` to ``proc`` if it still runs, wait for its exit, SIGKILL it after ``timeout``.
-
-    Return True if it exited by itself (its code is ``proc.returncode``), False if killed.
-    """
-    if proc.poll() is None:
-        proc.send_signal(sig)
-    try:
-        proc.wait(timeout)
-        return True
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait()
-        return False
 
 
 class LoggedProcess:

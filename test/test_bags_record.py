@@ -19,8 +19,8 @@ from hydro_rig_sim.bags.recorder import Recorder
 from hydro_rig_sim.interface.topics import TOPICS
 from hydro_rig_sim.rosbag.recovery import read_mcap_messages, recover_bag
 from hydro_rig_sim.rosbag.writer import canonical_cdr
+from hydro_rig_sim.testing.process import stop_process
 from mcap.reader import make_reader
-from processes import stop
 import pytest
 import rclpy
 from rclpy.context import Context
@@ -60,7 +60,7 @@ def node(tmp_path_factory):
         assert proc.poll() is None, log.read_text()
         yield proc
     finally:
-        stop(proc, signal.SIGINT, timeout=10)
+        stop_process(proc, signal.SIGINT, timeout=10)
 
 
 def _read(path):

@@ -18,8 +18,9 @@ from hydro_rig_sim.constants import ATMOSPHERIC_PRESSURE
 from hydro_rig_sim.errors import ParameterError
 from hydro_rig_sim.interface.topics import tick_topics
 from hydro_rig_sim.ros.node import HydroRigNode
+from hydro_rig_sim.testing.process import stop_process
 from hypothesis import given, HealthCheck, settings, strategies as st
-from processes import free_port, LoggedProcess, node_cmd, stop
+from processes import free_port, LoggedProcess, node_cmd
 import pytest
 import rclpy
 from rclpy.parameter import Parameter
@@ -230,5 +231,5 @@ def test_executable_warns_off_the_default_host_and_serves(tmp_path):
     finally:
         if client is not None:
             client.close()
-        stop(node.proc, signal.SIGINT, timeout=30)
+        stop_process(node.proc, signal.SIGINT, timeout=30)
     assert node.proc.returncode == 0, node.text()

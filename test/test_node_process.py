@@ -16,7 +16,8 @@ import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
-from processes import LoggedProcess, node_cmd, stop
+from hydro_rig_sim.testing.process import stop_process
+from processes import LoggedProcess, node_cmd
 import pytest
 from rcl_interfaces.msg import Parameter, ParameterValue
 from rcl_interfaces.srv import SetParameters, SetParametersAtomically
@@ -38,7 +39,7 @@ class Rig(LoggedProcess):
     """A node process and a log file."""
 
     def stop(self, sig=signal.SIGINT, timeout=15.0):
-        if not stop(self.proc, sig, timeout):
+        if not stop_process(self.proc, sig, timeout):
             raise AssertionError(
                 f'node did not exit on {sig!r} within {timeout} s:\n{self.text()}')
         return self.proc.returncode

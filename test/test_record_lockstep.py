@@ -21,7 +21,7 @@ import time
 
 from hydro_rig_sim.bags.continuity import bag_continuity, format_continuity
 from hydro_rig_sim.rosbag.recovery import read_mcap_messages
-from processes import stop
+from hydro_rig_sim.testing.process import stop_process
 import pytest
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -130,7 +130,7 @@ def test_recipe_keeps_every_sample_from_sample_0(ros_context, ros_domain_id, tmp
     finally:
         for proc in (recorder, node):
             if proc is not None:
-                stop(proc, signal.SIGINT, timeout=30)
+                stop_process(proc, signal.SIGINT, timeout=30)
         executor.shutdown()
         controller.destroy_node()
 

@@ -5,6 +5,7 @@ Used by the ``hydro_rig_process`` fixture for end-to-end tests over real DDS.  T
 its parameters from a ROS 2 parameter file written to the test's tmp_path; stdout and stderr
 go to files there.  ``stop()`` sends SIGINT (as Ctrl-C) and waits; ``check()`` fails the test
 if the exit code is not the expected one or stderr holds a traceback or an error log line.
+:func:`stop_process` is that stop for any child process a test started (``subprocess.Popen``).
 """
 
 from __future__ import annotations
@@ -28,6 +29,25 @@ READY_TEXT = 'rig emulator ready'
 #: Wall-clock limits [s]: start-up (numba may compile on a cold cache), SIGINT to exit.
 START_TIMEOUT = 60.0
 STOP_TIMEOUT = 15.0
+
+
+def stop_process(proc: subprocess.Popen, sig: int = signal.SIGINT,
+                 timeout: float = STOP_TIMEOUT) -> bool:
+    """
+    Stop a child process: send ``sig`` if it still runs, wait, SIGKILL it after ``timeout`` s.
+
+    Return True if it exited by itself (its code is ``proc.returncode``), False if it had to
+    be killed.  A process that has already exited is only reaped.
+    """
+    if proc.poll() is None:
+        proc.send_signal(sig)
+    try:
+        proc.wait(timeout)
+        return True
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+        return False
 
 
 class RigProcessError(AssertionError):
@@ -113,17 +133,11 @@ class RigProcess:
         proc = self.process
         if proc is None or self.returncode is not None:
             return self.returncode
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)
-            try:
-                proc.wait(timeout)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
-                self.returncode = proc.returncode
-                raise RigProcessError(
-                    f'hydro_rig_node did not exit within {timeout:g} s of SIGINT (killed)')
+        exited = stop_process(proc, signal.SIGINT, timeout)
         self.returncode = proc.returncode
+        if not exited:
+            raise RigProcessError(
+                f'hydro_rig_node did not exit within {timeout:g} s of SIGINT (killed)')
         return self.returncode
 
     def check(self) -> None:
