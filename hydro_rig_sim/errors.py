@@ -15,6 +15,11 @@ def one_line(message) -> str:
     return text
 
 
+def rcl_one_line(message) -> str:
+    """Return :func:`one_line` of an rcl error without its trailing ``', at /file.c:line'``."""
+    return one_line(message).split(', at /')[0]
+
+
 class HydroRigError(Exception):
     """
     Base of the errors the CLI and node report as one line, without a traceback.

@@ -28,7 +28,7 @@ import sys
 import threading
 from typing import List, Optional, Sequence
 
-from hydro_rig_sim.errors import HydroRigError, one_line
+from hydro_rig_sim.errors import HydroRigError, one_line, rcl_one_line
 from hydro_rig_sim.interface.dds_profile import use_node_profile
 from rcl_interfaces.msg import ParameterType, SetParametersResult
 from rcl_interfaces.srv import SetParameters, SetParametersAtomically
@@ -124,7 +124,7 @@ def spin(executor, ok, logger) -> None:
 
 def fail(exc: BaseException, code: int = 2) -> int:
     """Print a one-line error on stderr (no traceback); return the exit code."""
-    text = one_line(exc).split(', at /')[0]      # rcl's errors end in source locations
+    text = rcl_one_line(exc)
     if type(exc).__name__ == 'UnknownROSArgsError':
         text = f'unknown ROS arguments {text}'
     print(f'{PROG}: error: {text}', file=sys.stderr)

@@ -24,7 +24,7 @@ emulator restarts from its initial state after cleanup + configure.
 
 from __future__ import annotations
 
-from hydro_rig_sim.errors import one_line, ParameterError
+from hydro_rig_sim.errors import ParameterError, rcl_one_line
 from hydro_rig_sim.interface.topics import msg_class, qos_profile, TOPICS_BY_NAME
 from lifecycle_msgs.srv import ChangeState
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
@@ -48,7 +48,7 @@ class HydroRigLifecycleNode(HydroRigNode, LifecycleNode):
             try:
                 return original(request, response)
             except Exception as exc:  # noqa: B902 - rclpy raises RCLError for an invalid id
-                reason = one_line(exc).split(', at /')[0]
+                reason = rcl_one_line(exc)
                 self.get_logger().warning(
                     f'transition {request.transition.id} {request.transition.label!r} '
                     f'refused: not valid from the current state ({reason})')
