@@ -71,9 +71,9 @@ class Discovery:
         self._since_ns: Optional[int] = None
         self._last: Optional[tuple] = None
 
-    def pending(self) -> List[str]:
-        """Return what discovery still waits for (empty: every condition holds now)."""
-        return self._survey()[0]
+    def waiting_for(self) -> str:
+        """Return what discovery still waits for, as text for a log line or a timeout."""
+        return '; '.join(self._survey()[0]) or 'the graph to settle'
 
     def _survey(self) -> Tuple[List[str], tuple]:
         """Return (what is pending, the counts seen: a change restarts the settle window)."""
@@ -254,16 +254,14 @@ class LockstepDriver:
         if not self._discovery_reported and waited >= DISCOVERY_REPORT_S * NS_PER_S:
             self._discovery_reported = True
             self._node.get_logger().info(
-                f'lockstep: sample 0 waits for '
-                f'{"; ".join(self.discovery.pending()) or "the graph to settle"} '
+                f'lockstep: sample 0 waits for {self.discovery.waiting_for()} '
                 '(start the controller, see doc/lockstep.md)')
         if self.barrier.topics and self._timeout_ns > 0 and waited >= self._timeout_ns:
-            missing = '; '.join(self.discovery.pending()) or 'the graph to settle'
             self._window_timeouts += 1
             self.barrier.timeouts += 1
             self._report(f'lockstep timeout: discovery waited '
-                         f'{self._timeout_ns / NS_PER_S:g} s for {missing}; published sample 0 '
-                         'anyway')
+                         f'{self._timeout_ns / NS_PER_S:g} s for {self.discovery.waiting_for()}; '
+                         'published sample 0 anyway')
             self.start()
 
     def _check_guard(self) -> None:

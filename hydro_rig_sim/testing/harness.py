@@ -184,8 +184,7 @@ class RigHarness:
             return
         discovery = self._lockstep.discovery
         self.spin_until(discovery.settled,
-                        lambda: 'discovery before sample 0: '
-                        + ('; '.join(discovery.pending()) or 'the graph to settle'),
+                        lambda: f'discovery before sample 0: {discovery.waiting_for()}',
                         timeout=self.timeout + discovery.settle_s)
         self._lockstep.start()
 
