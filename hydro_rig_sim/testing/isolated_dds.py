@@ -122,15 +122,21 @@ def parse_domain_range(text: str) -> tuple[int, int]:
     return first, last
 
 
-def default_domain_range() -> tuple[int, int]:
-    """Return the range in ``$HYDRO_RIG_DOMAINS`` if set, else DOMAIN_ID_MIN..DOMAIN_ID_MAX."""
-    text = os.environ.get(DOMAINS_VAR, '').strip()
-    if not text:
-        return DOMAIN_ID_MIN, DOMAIN_ID_MAX
-    try:
-        return parse_domain_range(text)
-    except ValueError as exc:
-        raise ValueError(f'{DOMAINS_VAR}: {exc}') from None
+def first_domain_range(*given: tuple[str, str | None]) -> tuple[int, int]:
+    """
+    Return the domain id range of the first ``(where, text)`` pair with a text.
+
+    ``given`` are tried in order (the pytest plugin's option, then its ini key), then
+    ``$HYDRO_RIG_DOMAINS``; none set: DOMAIN_ID_MIN..DOMAIN_ID_MAX.  A bad text raises
+    ValueError ``'<where>: <what is wrong>'``.
+    """
+    for where, text in (*given, (DOMAINS_VAR, os.environ.get(DOMAINS_VAR, '').strip())):
+        if text:
+            try:
+                return parse_domain_range(text)
+            except ValueError as exc:
+                raise ValueError(f'{where}: {exc}') from None
+    return DOMAIN_ID_MIN, DOMAIN_ID_MAX
 
 
 def isolated_environment() -> tuple[int, int | None]:
@@ -148,7 +154,7 @@ def isolated_environment() -> tuple[int, int | None]:
             return int(existing), None
         except ValueError:
             raise ValueError(f'{DOMAIN_ID_VAR}={existing!r} is not an integer') from None
-    domain_id, fd = allocate_domain_id(*default_domain_range())
+    domain_id, fd = allocate_domain_id(*first_domain_range())
     _HELD_FDS.append(fd)
     os.environ[DOMAIN_ID_VAR] = str(domain_id)
     return domain_id, fd

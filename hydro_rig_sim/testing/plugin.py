@@ -26,9 +26,9 @@ from __future__ import annotations
 import os
 import threading
 
-from hydro_rig_sim.testing.isolated_dds import (allocate_domain_id, default_domain_range,
-                                                DISCOVERY_RANGE, DISCOVERY_RANGE_VAR,
-                                                NoFreeDomainError, parse_domain_range)
+from hydro_rig_sim.testing.isolated_dds import (allocate_domain_id, DISCOVERY_RANGE,
+                                                DISCOVERY_RANGE_VAR, first_domain_range,
+                                                NoFreeDomainError)
 import pytest
 
 #: ``--hydro-rig-bags DIR`` (failure_bags.py: its option and report hook).
@@ -62,15 +62,9 @@ def pytest_addoption(parser):
 
 def domain_range(config) -> tuple:
     """Return the fixtures' domain id range from the option, the ini key or the default."""
-    for where, text in ((DOMAINS_OPTION, config.getoption(DOMAINS_OPTION)),
-                        (DOMAINS_INI, config.getini(DOMAINS_INI))):
-        if text:
-            try:
-                return parse_domain_range(text)
-            except ValueError as exc:
-                raise pytest.UsageError(f'{where}: {exc}') from None
     try:
-        return default_domain_range()
+        return first_domain_range((DOMAINS_OPTION, config.getoption(DOMAINS_OPTION)),
+                                  (DOMAINS_INI, config.getini(DOMAINS_INI)))
     except ValueError as exc:
         raise pytest.UsageError(str(exc)) from None
 
