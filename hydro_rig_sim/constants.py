@@ -8,6 +8,9 @@ ATMOSPHERIC_PRESSURE = 101325.0
 
 #: The two command inputs, in the order commands -> valves.
 INPUTS = ('prv', 'bdcv')
+#: The command topic of each input (relative to the node namespace): the node's command
+#: subscriptions (interface/topics.py) and the topics lockstep may wait for (lockstep_barrier.py).
+COMMAND_TOPICS = {'prv': 'prv/command', 'bdcv': 'bdcv/command'}
 
 #: Lower end of the PRV setpoint range [Pa gauge]; the upper end is RigParameters.p_prv_max.
 PRV_SETPOINT_MIN = 0.0

@@ -27,8 +27,10 @@ from __future__ import annotations
 from collections import deque
 from typing import Any, Dict, Iterable, List, Tuple
 
+from hydro_rig_sim.constants import COMMAND_TOPICS
+
 #: The command topics a controller may be waited for (relative names, as the node uses).
-LOCKSTEP_TOPICS = ('prv/command', 'bdcv/command')
+LOCKSTEP_TOPICS = tuple(COMMAND_TOPICS.values())
 #: Shortest lockstep timeout [s] (0 = off): a shorter guard fires on a healthy controller
 #: (DDS latency, scheduling) and its check timer would spin.
 LOCKSTEP_TIMEOUT_MIN = 0.01

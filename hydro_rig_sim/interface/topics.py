@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import importlib
 from typing import Dict, Tuple
 
-from hydro_rig_sim.constants import SENSOR_NAMES
+from hydro_rig_sim.constants import COMMAND_TOPICS, SENSOR_NAMES
 
 #: The node's default name (its namespace and name are ROS arguments).
 NODE_NAME = 'hydro_rig'
@@ -76,10 +76,10 @@ def _sample_rows(group: str, adjective: str, variance: str) -> list:
 
 
 TOPICS: Tuple[InterfaceTopic, ...] = tuple(InterfaceTopic(*row) for row in (
-    ('prv/command', FLOAT64, 'sub', BEST_EFFORT_10,
+    (COMMAND_TOPICS['prv'], FLOAT64, 'sub', BEST_EFFORT_10,
      'PRV set-point, Pa gauge (P_PRV demand); NaN/inf rejected, out of range clamped',
      'command'),
-    ('bdcv/command', FLOAT64, 'sub', BEST_EFFORT_10,
+    (COMMAND_TOPICS['bdcv'], FLOAT64, 'sub', BEST_EFFORT_10,
      'BDCV spool command, -1..1 (+1: supply->A, B->tank; -1: supply->B, A->tank; 0: closed)',
      'command'),
     *_sample_rows('sensor', 'measured', 'Pa^2'),
@@ -104,7 +104,6 @@ SENSOR_TOPICS: Dict[str, str] = {n: 'sensors/' + n for n in SENSOR_NAMES}
 GROUND_TRUTH_TOPICS: Dict[str, str] = {n: 'ground_truth/' + n for n in SENSOR_NAMES}
 PISTON_TOPIC = 'ground_truth/piston'
 PISTON_JOINT_NAME = 'piston'
-COMMAND_TOPICS: Dict[str, str] = {'prv': 'prv/command', 'bdcv': 'bdcv/command'}
 DIAGNOSTICS_TOPIC = '/diagnostics'
 FAULTS_TOPIC = 'ground_truth/faults'
 CLOCK_TOPIC = '/clock'
