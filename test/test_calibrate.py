@@ -201,7 +201,7 @@ def test_bad_input_is_one_line(bags, capsys, tmp_path):
     code, _, err = run_cli(capsys, bag, '--fit', 'E_max', '--out', tmp_path / 'no' / 'o.yaml')
     assert_one_line_error(code, err, 'folder does not exist')
     code, _, err = run_cli(capsys, tmp_path, '--fit', 'E_max', '--out', out)
-    assert_one_line_error(code, err, 'not a rosbag2 bag')
+    assert_one_line_error(code, err, 'no metadata.yaml')
     code, _, err = run_cli(capsys, tmp_path / 'nothing', '--fit', 'E_max', '--out', out)
     assert_one_line_error(code, err, 'no such file')
     (tmp_path / 'junk').mkdir()

@@ -82,16 +82,12 @@ def load_bag(path: Path | str, topics: Sequence[str] | None = None,
     import numpy as np
     from rosbags.rosbag2 import Reader
 
+    from hydro_rig_sim.rosbag.reading import bag_directory
     from hydro_rig_sim.rosbag.writer import jazzy_typestore
 
     from .continuity import CLOCK, HEADER_STAMPED, sample_stamp_ns
 
-    path = Path(path)
-    if path.is_file() and path.suffix == '.mcap':
-        path = path.parent
-    if not (path / 'metadata.yaml').exists():
-        raise BagError(f'{path}: no metadata.yaml (not a finished bag; a crashed recording can '
-                       'be repaired with: hydro_rig record --recover DIR)')
+    path = bag_directory(path)
     ts = jazzy_typestore()
     series: dict = defaultdict(lambda: ([], [], []))    # stamps, bag times, values
     clock_log, clock_stamp = [], []

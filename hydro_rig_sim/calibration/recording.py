@@ -29,6 +29,7 @@ from pathlib import Path
 from hydro_rig_sim.constants import ATMOSPHERIC_PRESSURE, BDCV_COMMAND_RANGE
 from hydro_rig_sim.errors import BagError, one_line
 from hydro_rig_sim.interface.topics import COMMAND_TOPICS, FLOAT64, FLUID_PRESSURE, SENSOR_TOPICS
+from hydro_rig_sim.rosbag.reading import bag_directory
 from hydro_rig_sim.rosbag.writer import jazzy_typestore
 from hydro_rig_sim.units import NS_PER_S
 import numpy as np
@@ -152,13 +153,7 @@ def _row(msgtype: str, bag_ns: int, msg) -> tuple:
 def load_recording(path: Path | str, namespace: str | None = None,
                    bdcv_default: float = 1.0) -> Recording:
     """Read the bag at ``path``; BagError (one line) for anything that is not a usable bag."""
-    path = Path(path)
-    if path.is_file() and path.suffix == '.mcap':
-        path = path.parent
-    if not path.exists():
-        raise BagError(f'{path}: no such file or directory')
-    if not (path / 'metadata.yaml').exists():
-        raise BagError(f'{path}: not a rosbag2 bag (no metadata.yaml)')
+    path = bag_directory(path)
     rows, topics, types = _read_messages(path, namespace)
     ref = np.array([r[:2] for r in rows[topics['p_a']]], dtype=np.int64)
     if len(ref) < 3:

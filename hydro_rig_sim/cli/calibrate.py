@@ -95,12 +95,9 @@ def parse_window(text: str | None, duration: float, period: float) -> tuple[int,
     return max(0, int(round(t0 / period))), min(last, int(round(t1 / period)))
 
 
-def default_out(bag: str) -> Path:
+def default_out(bag_dir: Path) -> Path:
     """``<bag>_calibrated.yaml`` beside the bag directory."""
-    path = Path(bag)
-    if path.suffix == '.mcap':
-        path = path.parent
-    path = path.resolve()
+    path = bag_dir.resolve()
     return path.parent / f'{path.name}_calibrated.yaml'
 
 
@@ -124,7 +121,7 @@ def cmd_calibrate(args) -> int:
     if args.out:
         check_writable(Path(args.out))
     rec = load_recording(args.bag, args.namespace, bdcv)
-    out = Path(args.out) if args.out else default_out(args.bag)
+    out = Path(args.out) if args.out else default_out(rec.path)
     if not args.out:
         check_writable(out)
     k0, k1 = parse_window(args.window, rec.duration, rec.period)
