@@ -1,6 +1,7 @@
 """``hydro_rig plot``: bag or simulate CSV -> PNG with pressures [bar gauge] and flows [l/min]."""
 
 import argparse
+import shutil
 
 from hydro_rig_sim.bags.offline import write_offline_bag
 from hydro_rig_sim.bags.plot import load_bag, load_csv, plot_file
@@ -107,3 +108,11 @@ def test_plot_cli_and_bad_input(bag, tmp_path, capsys):
         plot_file(tmp_path / 'bad.csv')
     with pytest.raises(BagError, match='folder does not exist'):
         plot_file(bag, tmp_path / 'nodir' / 'x.png')
+    shutil.copytree(bag, tmp_path / 'bad_ambient')
+    meta = tmp_path / 'bad_ambient' / 'metadata.yaml'
+    meta.write_text(meta.read_text().replace("ambient_pressure_pa: '101325.0'",
+                                             "ambient_pressure_pa: 'abc'"))
+    with pytest.raises(BagError, match='bad_ambient: hydro_rig_sim.ambient_pressure_pa in '
+                                       "metadata.yaml is 'abc', not a number"):
+        plot_file(tmp_path / 'bad_ambient', tmp_path / 'd.png')
+    assert plot_file(tmp_path / 'bad_ambient', tmp_path / 'd.png', ambient=1e5).exists()

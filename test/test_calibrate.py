@@ -2,6 +2,7 @@
 
 import dataclasses
 import math
+import shutil
 
 from hydro_rig_sim.bags import BagWriter, write_offline_bag
 from hydro_rig_sim.calibration.fit import check_names
@@ -21,6 +22,7 @@ import yaml
 DEFAULTS = RigParameters.defaults()
 TRUTH = {'E_max': 0.5 * DEFAULTS.E_max, 'lambda_A': 1.3 * DEFAULTS.lambda_A}
 FLUID_PRESSURE = 'sensor_msgs/msg/FluidPressure'
+AMBIENT_KEY = 'hydro_rig_sim.ambient_pressure_pa'    # doc/calibration.md
 
 
 @pytest.fixture(scope='module')
@@ -218,6 +220,43 @@ def test_bad_input_is_one_line(bags, capsys, tmp_path):
     code, _, err = run_cli(capsys, tmp_path / 'pa_only', '--fit', 'E_max', '--out', out)
     assert_one_line_error(code, err, 'no topic sensors/p_b in the bag')
     assert not out.exists()
+
+
+def with_ambient(src, dst, value):
+    """Copy the bag ``src`` to ``dst`` with the ambient pressure ``value`` (None: no such key)."""
+    shutil.copytree(src, dst)
+    meta = dst / 'metadata.yaml'
+    doc = yaml.safe_load(meta.read_text())
+    custom = doc['rosbag2_bagfile_information']['custom_data']
+    if value is None:
+        del custom[AMBIENT_KEY]
+    else:
+        custom[AMBIENT_KEY] = value
+    meta.write_text(yaml.safe_dump(doc))
+    return dst
+
+
+@pytest.mark.parametrize('value', ['abc', '', 'nan', '1e5 Pa'])
+def test_a_malformed_ambient_pressure_is_refused(bags, capsys, tmp_path, value):
+    """Gauge pressures from a wrong ambient would be off throughout: exit 2, one line, no file."""
+    bag = with_ambient(bags / 'tiny', tmp_path / 'bad_ambient', value)
+    out = tmp_path / 'o.yaml'
+    code, _, err = run_cli(capsys, bag, '--fit', 'c4', '--out', out)
+    assert_one_line_error(code, err, f'{bag}: {AMBIENT_KEY} in metadata.yaml is {value!r}')
+    assert not out.exists()
+
+
+def test_the_ambient_pressure_makes_the_pressures_gauge(bags, tmp_path):
+    """The bag's ambient is subtracted from its absolute pressures; without one, 101325 Pa."""
+    written = load_recording(bags / 'tiny')             # written at 101325 Pa
+    missing = load_recording(with_ambient(bags / 'tiny', tmp_path / 'none', None))
+    lower = load_recording(with_ambient(bags / 'tiny', tmp_path / 'lower', '95000.0'))
+    assert written.ambient == missing.ambient == 101325.0 and lower.ambient == 95000.0
+    for sig in ('p_a', 'p_b', 'p_prv'):
+        assert np.array_equal(missing.signals[sig], written.signals[sig], equal_nan=True)
+        assert np.allclose(lower.signals[sig], written.signals[sig] + 6325.0, rtol=0,
+                           atol=1e-6, equal_nan=True)
+    assert np.array_equal(lower.signals['q_a'], written.signals['q_a'], equal_nan=True)
 
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])

@@ -27,6 +27,7 @@ from hydro_rig_sim.emulator import make_emulator
 from hydro_rig_sim.errors import BagError
 from hydro_rig_sim.interface.topics import (CLOCK_TOPIC, DIAGNOSTICS_TOPIC, FAULTS_TOPIC,
                                             NODE_NAME)
+from hydro_rig_sim.rosbag.reading import AMBIENT_KEY
 from hydro_rig_sim.rosbag.writer import BagWriter, canonical_cdr, TopicSpec
 from hydro_rig_sim.run import batch_reason, run
 from hydro_rig_sim.units import NS_PER_S
@@ -116,7 +117,7 @@ def write_offline_bag(out_dir: Path | str,
         'hydro_rig_sim.scenario': scenario.name if scenario is not None else '',
         'hydro_rig_sim.duration_s': repr(float(duration)),
         'hydro_rig_sim.sample_rate_hz': repr(rate),
-        'hydro_rig_sim.ambient_pressure_pa': repr(float(ambient_pressure)),
+        AMBIENT_KEY: repr(float(ambient_pressure)),
         'hydro_rig_sim.namespace': namespace,
     }
     if parameters:

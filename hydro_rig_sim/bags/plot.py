@@ -5,8 +5,9 @@ Loads a bag or a simulate CSV and draws it with hydro_rig_sim.plotting (the pape
 sensors and ground truth overlaid).  A bag's messages are placed at their header stamps
 (simulation time for a lockstep or /clock run), not at their bag time, which for a live
 recording is the time of reception. The bag holds absolute pressures (FluidPressure, Pa), the plot
-shows gauge = absolute - ambient (constants.ATMOSPHERIC_PRESSURE unless the bag's custom data
-says otherwise), as the axis label states. From the simulate CSV
+shows gauge = absolute - ambient (``--ambient``, else the bag's: rosbag.reading.ambient_pressure,
+constants.ATMOSPHERIC_PRESSURE if its custom data does not say, a one-line error if it says
+something that is not a number), as the axis label states. From the simulate CSV
 (``t,x,v,p_a,p_b,q_a,q_b,p_prv,u_bdcv``, SI, gauge) the columns are plotted as they are.
 matplotlib with the Agg backend (no display needed).
 """
@@ -18,7 +19,6 @@ import csv
 from pathlib import Path
 from typing import Sequence
 
-from hydro_rig_sim.constants import ATMOSPHERIC_PRESSURE
 from hydro_rig_sim.errors import BagError
 from hydro_rig_sim.plotting import KINDS, plot_signals, SIGNALS
 
@@ -35,17 +35,6 @@ def _wanted(topic: str, selection: Sequence[str] | None) -> bool:
     if not selection:
         return True
     return any(topic == s or topic.endswith('/' + s.strip('/')) for s in selection)
-
-
-def bag_custom_data(path: Path) -> dict:
-    import yaml
-    from hydro_rig_sim.yaml_files import load_text
-
-    try:
-        info = load_text((path / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
-        return dict(info.get('custom_data') or {})
-    except (OSError, KeyError, TypeError, yaml.YAMLError):
-        return {}
 
 
 def _reception_to_stamp(log_ns, stamp_ns):
@@ -82,7 +71,7 @@ def load_bag(path: Path | str, topics: Sequence[str] | None = None,
     import numpy as np
     from rosbags.rosbag2 import Reader
 
-    from hydro_rig_sim.rosbag.reading import bag_directory
+    from hydro_rig_sim.rosbag.reading import ambient_pressure, bag_directory
     from hydro_rig_sim.rosbag.writer import jazzy_typestore
 
     from .continuity import CLOCK, HEADER_STAMPED, sample_stamp_ns
@@ -93,10 +82,7 @@ def load_bag(path: Path | str, topics: Sequence[str] | None = None,
     clock_log, clock_stamp = [], []
     try:
         with Reader(path) as reader:
-            amb = ambient
-            if amb is None:
-                amb = float(bag_custom_data(path).get('hydro_rig_sim.ambient_pressure_pa',
-                                                      ATMOSPHERIC_PRESSURE))
+            amb = ambient_pressure(path) if ambient is None else ambient
             conns = [c for c in reader.connections
                      if _classify(c.topic) and _wanted(c.topic, topics)]
             if not conns:

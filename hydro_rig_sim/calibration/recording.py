@@ -16,8 +16,9 @@ order cannot show) is found where that difference steps from one block to the ne
 command acts from the interval after the one it arrives in (``_Grid.tick_after``);
 ``prv/command`` (the PRV setpoint) is read too, for ``--supply command``. The grid is
 the median stamp interval of ``sensors/p_a``; pressures are converted from absolute
-(FluidPressure) to gauge with the bag's ambient pressure (``hydro_rig_sim.ambient_pressure_pa``
-in its metadata, else ATMOSPHERIC_PRESSURE). The replay starts at ``start``, the first grid
+(FluidPressure) to gauge with the bag's ambient pressure (rosbag.reading.ambient_pressure:
+``hydro_rig_sim.ambient_pressure_pa`` in its metadata, else ATMOSPHERIC_PRESSURE; a value
+that is not a number is refused). The replay starts at ``start``, the first grid
 point with P_A, P_B, P_PRV and (if the bag has it) ``ground_truth/piston`` all recorded.
 """
 
@@ -26,10 +27,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from hydro_rig_sim.constants import ATMOSPHERIC_PRESSURE, BDCV_COMMAND_RANGE
+from hydro_rig_sim.constants import BDCV_COMMAND_RANGE
 from hydro_rig_sim.errors import BagError, one_line
 from hydro_rig_sim.interface.topics import COMMAND_TOPICS, FLOAT64, FLUID_PRESSURE, SENSOR_TOPICS
-from hydro_rig_sim.rosbag.reading import bag_directory
+from hydro_rig_sim.rosbag.reading import ambient_pressure, bag_directory
 from hydro_rig_sim.rosbag.writer import jazzy_typestore
 from hydro_rig_sim.units import NS_PER_S
 import numpy as np
@@ -40,7 +41,6 @@ REQUIRED_SIGNALS = ('p_a', 'p_b', 'p_prv')
 PISTON_TOPIC = 'ground_truth/piston'
 #: Messages per block over which the order-to-tick offset of a flow topic is taken.
 ORDER_WINDOW = 200
-AMBIENT_KEY = 'hydro_rig_sim.ambient_pressure_pa'
 
 
 @dataclass
@@ -93,18 +93,6 @@ def _topic_for(names: set, relative: str, namespace: str | None, path: Path) -> 
         raise BagError(f'{path}: several rigs record {relative} ({", ".join(hits)}): '
                        'choose one with --namespace')
     return hits[0] if hits else None
-
-
-def _ambient(path: Path) -> float:
-    import yaml
-    from hydro_rig_sim.yaml_files import load_text
-
-    try:
-        info = load_text((path / 'metadata.yaml').read_text())
-        custom = info['rosbag2_bagfile_information'].get('custom_data') or {}
-        return float(custom.get(AMBIENT_KEY, ATMOSPHERIC_PRESSURE))
-    except (OSError, KeyError, TypeError, ValueError, AttributeError, yaml.YAMLError):
-        return ATMOSPHERIC_PRESSURE
 
 
 def _read_messages(path: Path, namespace: str | None) -> tuple[dict, dict, dict]:
@@ -166,7 +154,7 @@ def load_recording(path: Path | str, namespace: str | None = None,
         raise BagError(f'{path}: {topics["p_a"]} header stamps do not increase')
     t0 = ref[0, 1]
     n = int(round((ref[-1, 1] - t0) / period_ns)) + 1
-    ambient = _ambient(path)
+    ambient = ambient_pressure(path)
     grid = _Grid(t0, period_ns, n, ref)
     signals = {}
     for sig, top in topics.items():
