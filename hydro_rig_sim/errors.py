@@ -15,6 +15,11 @@ def one_line(message) -> str:
     return text
 
 
+def shown(text: str) -> str:
+    """User text as an error message may show it: on one line (repr() unless printable)."""
+    return text if text.isprintable() else repr(text)
+
+
 class HydroRigError(Exception):
     """
     Base of the errors the CLI and node report as one line, without a traceback.

@@ -24,7 +24,7 @@ import dataclasses
 from dataclasses import dataclass, field
 import math
 
-from hydro_rig_sim.errors import ParameterError
+from hydro_rig_sim.errors import ParameterError, shown
 from hydro_rig_sim.model import RigParameters
 import numpy as np
 
@@ -79,8 +79,7 @@ def check_names(names) -> tuple:
     out = []
     for name in names:
         if name not in known:
-            name = name if name.isprintable() else repr(name)
-            raise ParameterError(f'--fit {name}: unknown parameter '
+            raise ParameterError(f'--fit {shown(name)}: unknown parameter '
                                  f'(known: {", ".join(sorted(known))})')
         if name in out:
             raise ParameterError(f'--fit {name}: given twice')

@@ -16,7 +16,7 @@ from pathlib import Path
 import time
 
 from hydro_rig_sim.constants import BDCV_COMMAND_RANGE
-from hydro_rig_sim.errors import ParameterError
+from hydro_rig_sim.errors import ParameterError, shown
 from hydro_rig_sim.model import RigParameters
 
 UNITS = {'p_a': (1e5, 'bar'), 'p_b': (1e5, 'bar'), 'q_a': (1.0 / 6e4, 'l/min'),
@@ -54,11 +54,6 @@ def add_calibrate_parser(subparsers):
                    help="the rig's namespace, if the bag holds several rigs")
     p.set_defaults(func=cmd_calibrate)
     return p
-
-
-def shown(text: str) -> str:
-    """User text as an error message may show it: on one line."""
-    return text if text.isprintable() else repr(text)
 
 
 def parse_bdcv(text: str) -> float:
