@@ -28,14 +28,17 @@ so the effect of the input's noise on the fit can be propagated (problem.py).
 parameters) from the recorded setpoint command ``prv/command``, so the PRV's parameters
 enter the fit; the recorded P_PRV is then fitted like P_A and P_B.
 
-``replay`` calls the model's compiled ``integrator.advance_ws`` each interval from Python:
-the call the batch bag writer (``integrator.run_samples``) makes per tick. The loop is
-deliberately not compiled here: numba's cache (``cache=True``) is invalidated only by changes
-to the file that defines a function, not to the functions it calls from other files (numba
-docs, "Notes on Caching"), so a loop compiled in this file would keep an earlier integrator.
-The simulated signals then pass through the emulated sensors' first-order low-pass (the bag
-does not carry the bandwidth; the default transmitters' is used), so that model and recording
-are compared behind the same sensor dynamics.
+``replay`` is a Python loop that calls the model's compiled ``integrator.advance_ws`` once per
+grid interval: the call that the batch bag writer's compiled loop (``integrator.run_samples``)
+makes per tick. Each call integrates a whole sample period (all its substeps and events) in
+compiled code, so what the loop adds per interval is a few Python statements: the call and the
+copy of one output row. ``hydro_rig calibrate`` prints its fit's time and number of model
+runs. Compiling the loop would no longer risk a stale integrator (numba_cache.py keys numba's
+on-disk cache on every source file of the package, so no code compiled before a change is
+loaded after it); what it would save has not been measured. The simulated signals then pass
+through the emulated sensors' first-order low-pass (the bag does not carry the bandwidth;
+the default transmitters' is used), so that model and recording are compared behind the same
+sensor dynamics.
 
 Fine steps over the fitted window (``fine_from``): the integrator's discrete decisions (the
 substeps near a cap and after an impact, the hold at the cap and its release) make the replay
