@@ -8,5 +8,6 @@ rosbag2 (v9, MCAP) input/output, by job.
 * :mod:`~hydro_rig_sim.rosbag.writer`: :class:`BagWriter` (rosbags' public ``Writer``), topics,
   typestore, canonical CDR, output-folder checks;
 * :mod:`~hydro_rig_sim.rosbag.recovery`: reading a crashed MCAP and completing the bag;
-* :mod:`~hydro_rig_sim.rosbag.reading`: the directory a bag argument (directory or .mcap) names.
+* :mod:`~hydro_rig_sim.rosbag.reading`: the directory a bag argument (directory or .mcap) names,
+  the ambient pressure in its metadata.
 """
