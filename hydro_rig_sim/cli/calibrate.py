@@ -16,7 +16,7 @@ from pathlib import Path
 import time
 
 from hydro_rig_sim.constants import BDCV_COMMAND_RANGE
-from hydro_rig_sim.errors import ParameterError
+from hydro_rig_sim.errors import ParameterError, shown
 from hydro_rig_sim.model import RigParameters
 
 UNITS = {'p_a': (1e5, 'bar'), 'p_b': (1e5, 'bar'), 'q_a': (1.0 / 6e4, 'l/min'),
@@ -56,11 +56,6 @@ def add_calibrate_parser(subparsers):
     return p
 
 
-def shown(text: str) -> str:
-    """User text as an error message may show it: on one line."""
-    return text if text.isprintable() else repr(text)
-
-
 def parse_bdcv(text: str) -> float:
     """Return the --bdcv value; ParameterError unless a finite number in [-1, 1]."""
     lo, hi = BDCV_COMMAND_RANGE
@@ -95,12 +90,9 @@ def parse_window(text: str | None, duration: float, period: float) -> tuple[int,
     return max(0, int(round(t0 / period))), min(last, int(round(t1 / period)))
 
 
-def default_out(bag: str) -> Path:
+def default_out(bag_dir: Path) -> Path:
     """``<bag>_calibrated.yaml`` beside the bag directory."""
-    path = Path(bag)
-    if path.suffix == '.mcap':
-        path = path.parent
-    path = path.resolve()
+    path = bag_dir.resolve()
     return path.parent / f'{path.name}_calibrated.yaml'
 
 
@@ -124,7 +116,7 @@ def cmd_calibrate(args) -> int:
     if args.out:
         check_writable(Path(args.out))
     rec = load_recording(args.bag, args.namespace, bdcv)
-    out = Path(args.out) if args.out else default_out(args.bag)
+    out = Path(args.out) if args.out else default_out(rec.path)
     if not args.out:
         check_writable(out)
     k0, k1 = parse_window(args.window, rec.duration, rec.period)
