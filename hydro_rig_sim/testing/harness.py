@@ -29,6 +29,7 @@ from hydro_rig_sim.lockstep_barrier import check_wait_for
 from hydro_rig_sim.model.state import CSV_COLUMNS, SAMPLED
 from hydro_rig_sim.ros.config import spec
 from hydro_rig_sim.ros.node import HydroRigNode, NODE_NAME
+from hydro_rig_sim.rosbag.reading import AMBIENT_KEY
 from hydro_rig_sim.testing.bag_capture import RunCapture
 import numpy as np
 from rclpy.executors import SingleThreadedExecutor, TimeoutException
@@ -355,7 +356,7 @@ class RigHarness:
         return self._capture.save(path, {
             'hydro_rig_sim.scenario': cfg.scenario, 'hydro_rig_sim.seed': str(cfg.seed),
             'hydro_rig_sim.sample_rate_hz': repr(cfg.sample_rate_hz),
-            'hydro_rig_sim.ambient_pressure_pa': repr(float(cfg.ambient_pressure)),
+            AMBIENT_KEY: repr(float(cfg.ambient_pressure)),
             'hydro_rig_sim.namespace': self.node.get_namespace()})
 
     # ---------------------------------------------------------------- cleanup
