@@ -6,17 +6,13 @@ absolute pressure [Pa]) and every /clock [ns], through reliable readers of depth
 controller subclasses it and answers each sample in ``on_sample``.
 """
 
+from hydro_rig_sim.interface.messages import ns_from_stamp
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import FluidPressure
 
 RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-
-
-def stamp_ns(stamp):
-    """Return a builtin_interfaces/Time as integer nanoseconds."""
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
 class PrvListener(Node):
@@ -28,13 +24,13 @@ class PrvListener(Node):
         self.samples, self.truth, self.clock = [], [], []
         self.create_subscription(FluidPressure, 'sensors/p_prv', self._on_p_prv, RELIABLE)
         self.create_subscription(FluidPressure, 'ground_truth/p_prv',
-                                 lambda m: self.truth.append((stamp_ns(m.header.stamp),
+                                 lambda m: self.truth.append((ns_from_stamp(m.header.stamp),
                                                               m.fluid_pressure)), RELIABLE)
-        self.create_subscription(Clock, '/clock', lambda m: self.clock.append(stamp_ns(m.clock)),
-                                 RELIABLE)
+        self.create_subscription(Clock, '/clock',
+                                 lambda m: self.clock.append(ns_from_stamp(m.clock)), RELIABLE)
 
     def _on_p_prv(self, msg):
-        self.samples.append((stamp_ns(msg.header.stamp), msg.fluid_pressure))
+        self.samples.append((ns_from_stamp(msg.header.stamp), msg.fluid_pressure))
         self.on_sample(msg)
 
     def on_sample(self, msg):

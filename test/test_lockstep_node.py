@@ -16,7 +16,8 @@ import re
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from prv_listener import PrvListener, RELIABLE, stamp_ns
+from hydro_rig_sim.interface.messages import ns_from_stamp
+from prv_listener import PrvListener, RELIABLE
 import pytest
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.executors import SingleThreadedExecutor
@@ -240,7 +241,7 @@ def test_guard_names_what_discovery_and_the_barrier_missed(hydro_rig_process, ro
     executor = SingleThreadedExecutor(context=ros_context)
     stamps = []
     listener.create_subscription(FluidPressure, 'sensors/p_prv',
-                                 lambda m: stamps.append(stamp_ns(m.header.stamp)), RELIABLE)
+                                 lambda m: stamps.append(ns_from_stamp(m.header.stamp)), RELIABLE)
     executor.add_node(listener)
     listener.executor_ = executor
     try:

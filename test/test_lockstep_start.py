@@ -9,10 +9,11 @@ says which command was in force for which tick.
 
 import math
 
+from hydro_rig_sim.interface.messages import ns_from_stamp
 from hydro_rig_sim.testing.harness import HarnessTimeout
 from hydro_rig_sim.testing.isolated_dds import allocate_domain_id
 import numpy as np
-from prv_listener import PrvListener, RELIABLE, stamp_ns
+from prv_listener import PrvListener, RELIABLE
 import pytest
 import rclpy
 from rclpy.context import Context
@@ -109,7 +110,7 @@ def test_subscription_of_another_participant_gets_sample_0(hydro_rig, ros_contex
     got = []
     try:
         listener.create_subscription(FluidPressure, 'sensors/p_a',
-                                     lambda m: got.append(stamp_ns(m.header.stamp)), RELIABLE)
+                                     lambda m: got.append(ns_from_stamp(m.header.stamp)), RELIABLE)
         executor.add_node(listener)
         hydro_rig.step(3)                   # no wait_for: sample 0 once discovery settled
         hydro_rig.spin_until(lambda: (executor.spin_once(timeout_sec=0.01), len(got))[1] >= 4,
